@@ -1,0 +1,24 @@
+# kestrel_common: logging, errors, CLI registry, parameters, calibration (no DDS).
+kestrel_library(kestrel_common
+  SOURCES
+    src/common/cli.cpp
+    src/common/error.cpp
+    src/common/log.cpp
+    src/common/parameters.cpp
+    src/common/progress.cpp
+    src/common/stereo_calibration.cpp
+    src/common/trajectory_io.cpp
+  DEPS yaml-cpp nlohmann_json::nlohmann_json Eigen3::Eigen Threads::Threads)
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/rt)
+  file(GLOB KESTREL_RT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/rt/*.cpp)
+  if(KESTREL_RT_SOURCES)
+    kestrel_library(kestrel_rt SOURCES ${KESTREL_RT_SOURCES}
+      DEPS kestrel_common kestrel_msgs CycloneDDS::ddsc Threads::Threads)
+  endif()
+endif()
+
+file(GLOB KESTREL_COMMON_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/common_*_test.cpp)
+if(KESTREL_COMMON_TESTS)
+  kestrel_test(common_test SOURCES ${KESTREL_COMMON_TESTS} DEPS kestrel_common)
+endif()

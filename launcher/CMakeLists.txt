@@ -1,0 +1,11 @@
+# build/bin/kestrel: the one CLI. Links every kestrel_plugin() OBJECT library (components
+# and CLI commands register themselves at static-initialisation time).
+get_property(KESTREL_ALL_PLUGINS GLOBAL PROPERTY KESTREL_PLUGINS)
+file(GLOB KESTREL_LAUNCHER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_executable(kestrel ${KESTREL_LAUNCHER_SOURCES})
+target_include_directories(kestrel PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(kestrel PRIVATE kestrel_common ${KESTREL_ALL_PLUGINS})
+if(TARGET kestrel_rt)
+  target_link_libraries(kestrel PRIVATE kestrel_rt)
+endif()
+kestrel_warnings(kestrel)
