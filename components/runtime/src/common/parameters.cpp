@@ -33,7 +33,7 @@ Parameters Parameters::from_string(const std::string& yaml, const std::string& s
 
 YAML::Node Parameters::lookup(const std::string& key) const {
   read_.insert(key);
-  if (!node_ || !node_.IsMap()) return YAML::Node();
+  if (!node_ || !node_.IsMap()) return YAML::Node(YAML::NodeType::Undefined);
   return node_[key];
 }
 
@@ -159,7 +159,7 @@ std::vector<std::string> Parameters::get_strings(const std::string& key,
 Parameters Parameters::child(const std::string& key) const {
   YAML::Node n = lookup(key);
   if (n && !n.IsMap() && !n.IsNull()) fail(key, "expected a map");
-  return Parameters(n ? n : YAML::Node(), source_, scope_.empty() ? key : scope_ + "." + key);
+  return Parameters(n ? n : YAML::Node(YAML::NodeType::Undefined), source_, scope_.empty() ? key : scope_ + "." + key);
 }
 
 void Parameters::reject_unknown() const {

@@ -42,6 +42,9 @@ class Parameters {
                                   size_t expected_size = 0) const;
   std::vector<std::string> get_strings(const std::string& key,
                                        const std::vector<std::string>& fallback) const;
+  /// The raw YAML value of `key` (marks it as read; null node when absent), for structured
+  /// values the caller validates itself (lists of maps).
+  YAML::Node raw(const std::string& key) const { return lookup(key); }
   /// A nested map as its own Parameters (same file, extended scope).
   Parameters child(const std::string& key) const;
 

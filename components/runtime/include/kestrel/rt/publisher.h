@@ -1,0 +1,56 @@
+// Typed publisher: local subscribers get the shared sample through the intra-process bus;
+// the DDS writer serialises it only when a reader in another process is matched.
+#pragma once
+
+#include <dds/dds.h>
+
+#include <atomic>
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+#include "kestrel/rt/context.h"
+#include "kestrel/rt/message.h"
+#include "kestrel/rt/qos.h"
+
+namespace kestrel::rt {
+
+class PublisherBase {
+ public:
+  PublisherBase(Context& context, std::string topic, const dds_topic_descriptor_t* type, const Qos& qos);
+  virtual ~PublisherBase();
+  PublisherBase(const PublisherBase&) = delete;
+  PublisherBase& operator=(const PublisherBase&) = delete;
+
+  const std::string& topic() const { return topic_; }
+  /// Readers in other processes (or hosts) currently matched.
+  uint32_t remote_subscribers() const;
+  uint32_t local_subscribers() const;
+  uint64_t published() const { return published_.load(); }
+  /// Blocks until at least `n` remote readers matched or the timeout passes.
+  bool wait_for_remote_subscribers(uint32_t n, double timeout_s) const;
+
+ protected:
+  void publish_erased(const std::shared_ptr<const void>& sample);
+
+ private:
+  Context& context_;
+  std::string topic_;
+  Qos qos_;
+  dds_entity_t writer_ = 0;
+  std::atomic<uint64_t> published_{0};
+};
+
+template <class T>
+class Publisher : public PublisherBase {
+ public:
+  Publisher(Context& context, const std::string& topic, const Qos& qos)
+      : PublisherBase(context, topic, TopicType<T>::descriptor(), qos) {}
+  /// Thread-safe. The message must not be modified after publishing.
+  void publish(const MessagePtr<T>& message) {
+    if (!message) throw std::invalid_argument("publish: null message on " + topic());
+    publish_erased(std::static_pointer_cast<const void>(message));
+  }
+};
+
+}  // namespace kestrel::rt

@@ -1,0 +1,31 @@
+// Named QoS profiles (ROS 2 equivalents in docs/topics.md).
+//   sensor : best-effort, volatile, keep-last 5  (images, clouds: newest wins)
+//   state  : reliable, volatile, keep-last 10    (poses, paths, status, deltas)
+//   map    : reliable, transient-local, keep-last 1 (snapshots: late joiners get the map)
+//   events : reliable, volatile, keep-all-ish (depth 1000) (goals, loop events)
+#pragma once
+
+#include <dds/dds.h>
+
+#include <string>
+
+namespace kestrel::rt {
+
+struct Qos {
+  bool reliable = true;
+  bool transient_local = false;
+  int depth = 10;
+
+  static Qos sensor() { return {false, false, 5}; }
+  static Qos state() { return {true, false, 10}; }
+  static Qos map() { return {true, true, 1}; }
+  static Qos events() { return {true, false, 1000}; }
+  /// "sensor" | "state" | "map" | "events"; throws std::invalid_argument.
+  static Qos by_name(const std::string& name);
+  std::string describe() const;
+};
+
+/// Builds a Cyclone QoS (caller deletes with dds_delete_qos). XCDR1 is forced, as ROS 2 uses it.
+dds_qos_t* make_dds_qos(const Qos& qos, bool for_reader);
+
+}  // namespace kestrel::rt
