@@ -11,6 +11,9 @@
 #       so tests reach ../shared/data as documented).
 
 set_property(GLOBAL PROPERTY KESTREL_PLUGINS "")
+# Every test gets its own DDS domain id (and the loopback-only Cyclone config), so
+# `ctest -j2` never cross-talks and nothing leaves the host.
+set_property(GLOBAL PROPERTY KESTREL_NEXT_TEST_DOMAIN 100)
 
 function(kestrel_warnings target)
   target_compile_options(${target} PRIVATE
@@ -45,8 +48,9 @@ function(kestrel_test name)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
+  kestrel_allocate_test_domain(domain)
   set_tests_properties(${name} PROPERTIES TIMEOUT ${ARG_TIMEOUT}
-    ENVIRONMENT "KESTREL_SOURCE_DIR=${CMAKE_SOURCE_DIR};KESTREL_BINARY_DIR=${CMAKE_BINARY_DIR};KESTREL_BIN=${CMAKE_BINARY_DIR}/bin/kestrel")
+    ENVIRONMENT "KESTREL_SOURCE_DIR=${CMAKE_SOURCE_DIR};KESTREL_BINARY_DIR=${CMAKE_BINARY_DIR};KESTREL_BIN=${CMAKE_BINARY_DIR}/bin/kestrel;KESTREL_DOMAIN_ID=${domain};CYCLONEDDS_URI=file://${CMAKE_SOURCE_DIR}/config/cyclonedds/loopback.xml")
   if(ARG_LABELS)
     set_tests_properties(${name} PROPERTIES LABELS "${ARG_LABELS}")
   endif()
@@ -60,4 +64,15 @@ function(kestrel_setup_sanitizers)
     add_compile_options(-fsanitize=thread)
     add_link_options(-fsanitize=thread)
   endif()
+endfunction()
+
+# Next free DDS domain id for a test (100..230, wrapping).
+function(kestrel_allocate_test_domain out_var)
+  get_property(d GLOBAL PROPERTY KESTREL_NEXT_TEST_DOMAIN)
+  math(EXPR next "${d} + 1")
+  if(next GREATER 230)
+    set(next 100)
+  endif()
+  set_property(GLOBAL PROPERTY KESTREL_NEXT_TEST_DOMAIN ${next})
+  set(${out_var} ${d} PARENT_SCOPE)
 endfunction()

@@ -22,3 +22,7 @@ file(GLOB KESTREL_COMMON_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tes
 if(KESTREL_COMMON_TESTS)
   kestrel_test(common_test SOURCES ${KESTREL_COMMON_TESTS} DEPS kestrel_common)
 endif()
+if(TARGET kestrel_rt)
+  file(GLOB KESTREL_RT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/rt_*_test.cpp)
+  kestrel_test(rt_test SOURCES ${KESTREL_RT_TESTS} DEPS kestrel_rt)
+endif()

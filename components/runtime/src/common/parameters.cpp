@@ -43,8 +43,8 @@ bool Parameters::has(const std::string& key) const {
 }
 
 std::string Parameters::where(const std::string& key) const {
-  YAML::Node n;
-  if (node_ && node_.IsMap()) n = node_[key];
+  // Copy-construct: assigning a missing-key (zombie) node to another Node throws in yaml-cpp.
+  const YAML::Node n = (node_ && node_.IsMap()) ? node_[key] : YAML::Node(YAML::NodeType::Undefined);
   int line = -1;
   if (n && n.Mark().line >= 0) line = n.Mark().line + 1;
   else if (node_ && node_.Mark().line >= 0) line = node_.Mark().line + 1;
@@ -52,8 +52,8 @@ std::string Parameters::where(const std::string& key) const {
 }
 
 void Parameters::fail(const std::string& key, const std::string& message) const {
-  YAML::Node n;
-  if (node_ && node_.IsMap()) n = node_[key];
+  // Copy-construct: assigning a missing-key (zombie) node to another Node throws in yaml-cpp.
+  const YAML::Node n = (node_ && node_.IsMap()) ? node_[key] : YAML::Node(YAML::NodeType::Undefined);
   int line = -1;
   if (n && n.Mark().line >= 0) line = n.Mark().line + 1;
   else if (node_ && node_.Mark().line >= 0) line = node_.Mark().line + 1;
