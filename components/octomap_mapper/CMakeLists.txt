@@ -1,0 +1,13 @@
+# OctoMap 3D occupancy mapping: Kestrel's fast identical insertion, moving-object clearing,
+# keyframe re-integration, octree deltas/replicas, persistence, pictures, scoring.
+kestrel_library(kestrel_octomap_mapper
+  SOURCES src/fast_integrator.cpp src/octree_delta.cpp src/map_io.cpp src/mapper.cpp
+          src/map_evaluation.cpp src/map_render.cpp src/synthetic_scene.cpp
+  DEPS kestrel_common ${OCTOMAP_LIBRARIES} opencv_core opencv_imgproc Eigen3::Eigen
+       nlohmann_json::nlohmann_json Threads::Threads)
+target_include_directories(kestrel_octomap_mapper PUBLIC ${OCTOMAP_INCLUDE_DIRS})
+
+
+kestrel_test(octomap_mapper_test
+  SOURCES test/fast_integrator_test.cpp
+  DEPS kestrel_octomap_mapper)

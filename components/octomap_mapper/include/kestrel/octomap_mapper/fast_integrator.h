@@ -1,0 +1,91 @@
+// Kestrel's own point-cloud insertion into an octomap::OcTree.
+//
+// Produces the same tree as OctoMap's
+//   OcTree::insertPointCloud(cloud, origin, max_range, /*lazy_eval=*/false, /*discretize=*/false)
+// (same keys, bit-identical log-odds, same pruning) but much faster:
+//  * rays are traversed with the same 3D DDA arithmetic as OcTreeBaseImpl::computeRayKeys, but the
+//    visited keys are marked in a dense bitmap covering the frame's key bounding box (no hashing);
+//  * the rays of a frame are split over worker threads, each with its own bitmap, OR-merged after;
+//  * occupied-wins-over-free is a bitwise AND-NOT of the two bitmaps;
+//  * the unique keys are Morton-sorted and applied in ONE recursive descent of the tree that visits
+//    every touched inner node once, with OctoMap's exact update rules (early abort at the clamping
+//    bound, expansion of pruned nodes, log-odds addition with clamping, prune-or-update-parent).
+//
+// Frames: all coordinates here are in the tree's frame (`map`), metres, float32 like OctoMap.
+#pragma once
+
+#include <octomap/OcTree.h>
+
+#include <cstdint>
+#include <vector>
+
+namespace kestrel::octomap_mapper {
+
+/// One leaf (or pruned inner node) of an octree: OctoMap key of the node (as OctoMap's leaf
+/// iterators report it, i.e. the key of the node's centre), depth (16 = finest voxel) and log-odds.
+struct LeafRecord {
+  octomap::OcTreeKey key;
+  uint8_t depth = 16;
+  float log_odds = 0.0f;
+};
+
+struct IntegratorOptions {
+  /// Points farther than this from the origin only clear free space up to this range (OctoMap's
+  /// max-range semantics); < 0 = unlimited.
+  double max_range = 7.0;
+  /// Worker threads for ray traversal (1 = no threads spawned).
+  int threads = 2;
+  /// Extra miss applied (instead of the sensor's miss) to a voxel that is currently OCCUPIED and
+  /// crossed by a free ray this frame: it makes moving objects disappear within a couple of frames.
+  /// 0 = plain OctoMap behaviour (the result is then identical to insertPointCloud). Log-odds, <= 0.
+  float dynamic_clear_log_odds = 0.0f;
+};
+
+/// Statistics of one integration.
+struct IntegrationStats {
+  size_t points = 0;          ///< endpoints given
+  size_t free_rays = 0;       ///< rays given that only clear
+  size_t free_keys = 0;       ///< unique voxels updated as free
+  size_t occupied_keys = 0;   ///< unique voxels updated as occupied
+  size_t skipped_keys = 0;    ///< updates skipped because the voxel already sat at the clamping bound
+  size_t overflow_keys = 0;   ///< keys outside the dense bitmap (handled by sort+unique)
+  int threads_used = 1;
+};
+
+class FastIntegrator {
+ public:
+  explicit FastIntegrator(IntegratorOptions options = {});
+
+  /// Inserts `points` (endpoints, map frame) seen from `origin`. `free_ray_ends` are points along
+  /// rays that returned no valid depth (or are too far): they clear from the origin up to
+  /// `max_range` like a too-far endpoint in OctoMap, and never mark occupancy.
+  /// If `changed` is non-null it receives the final state of every tree node the update touched
+  /// (leaves at depth 16 or pruned parents at depth < 16), Morton-ordered, for octree deltas.
+  IntegrationStats insert(octomap::OcTree& tree, const std::vector<octomap::point3d>& points,
+                          const octomap::point3d& origin,
+                          const std::vector<octomap::point3d>& free_ray_ends = {},
+                          std::vector<LeafRecord>* changed = nullptr);
+
+  const IntegratorOptions& options() const { return options_; }
+
+ private:
+  IntegratorOptions options_;
+};
+
+/// Applies externally computed node states (e.g. an OctreeDelta) to `tree`: each record makes the
+/// node at (key, depth) a leaf with that log-odds (creating/expanding its ancestors, deleting its
+/// children), then the touched inner nodes are pruned or get their max-child occupancy, exactly as
+/// OctoMap's updateNode(lazy_eval=false) leaves them. Throws std::invalid_argument for depth 0/>16.
+void apply_leaf_records(octomap::OcTree& tree, std::vector<LeafRecord> records);
+
+/// All leaves of `tree` in OctoMap leaf-iterator order (for leaf-by-leaf comparisons).
+std::vector<LeafRecord> collect_leaves(const octomap::OcTree& tree);
+
+/// Leaf-by-leaf comparison: same keys, depths and bit-identical log-odds. On mismatch, `why`
+/// (if given) describes the first difference.
+bool trees_identical(const octomap::OcTree& a, const octomap::OcTree& b, std::string* why = nullptr);
+
+/// 48-bit Morton code of a key (bit order matching OctoMap's child index: x lowest).
+uint64_t morton_code(const octomap::OcTreeKey& key);
+
+}  // namespace kestrel::octomap_mapper

@@ -1,0 +1,130 @@
+// The mapper: stereo point clouds at poses -> octomap::OcTree in the `map` frame, with moving-object
+// clearing, a keyframe cloud store for re-integration after loop closure, octree deltas for
+// replicas, and persistence (.bt/.ot, periodic atomic autosave, load at start-up).
+//
+// Threading: insert(), update_poses(), poll_rebuild(), tree() and the snapshot/save calls must be
+// made from one thread (the DDS adapter's). Only the rebuild after update_poses() runs in a
+// background thread, on its own tree; the finished tree is swapped in by insert()/poll_rebuild().
+#pragma once
+
+#include <Eigen/Geometry>
+#include <octomap/OcTree.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "kestrel/octomap_mapper/fast_integrator.h"
+#include "kestrel/octomap_mapper/octree_delta.h"
+
+namespace kestrel {
+class Parameters;
+}
+
+namespace kestrel::octomap_mapper {
+
+struct MapperOptions {
+  double resolution = 0.1;          ///< voxel edge, metres
+  double max_range = 7.0;           ///< metres; farther points only clear free space up to here
+  double prob_hit = 0.7;            ///< sensor model P(occupied | hit)
+  double prob_miss = 0.4;           ///< sensor model P(occupied | pass-through)
+  double clamping_min = 0.1192;     ///< probability clamp (OctoMap defaults)
+  double clamping_max = 0.971;
+  double occupancy_threshold = 0.5; ///< a voxel is occupied above this probability
+  /// Log-odds applied instead of the miss to a currently occupied voxel crossed by a free ray, so a
+  /// person who walks away is cleared within 2 frames even after many hits (3.47 - 2*2.0 < 0).
+  /// 0 disables it: the map is then identical to OcTree::insertPointCloud.
+  double dynamic_clear_log_odds = -2.0;
+  bool ground_filter = false;       ///< drop endpoints below ground_z (map frame) before insertion
+  double ground_z = 0.05;           ///< metres, map frame
+  int threads = 2;                  ///< ray-traversal workers
+  bool keep_keyframes = true;       ///< store clouds for re-integration after pose updates
+  std::string autosave_path;        ///< "" = no autosave; .bt or .ot
+  double autosave_period_s = 30.0;  ///< seconds between autosaves (checked in insert/maybe_autosave)
+  std::string load_path;            ///< map to continue from at start-up ("" = start empty)
+
+  /// Reads the keys above from component parameters (same names); unknown keys are left for the
+  /// caller's reject_unknown(). Throws kestrel::InputError for out-of-range values.
+  static MapperOptions from_parameters(const Parameters& params);
+};
+
+/// One stored keyframe.
+struct Keyframe {
+  int64_t node_id = -1;
+  std::vector<Eigen::Vector3f> points;     ///< camera optical frame
+  std::vector<Eigen::Vector3f> free_rays;  ///< unit directions, camera optical frame
+  Eigen::Isometry3d T_map_camera = Eigen::Isometry3d::Identity();
+};
+
+struct InsertResult {
+  IntegrationStats stats;
+  OctreeDelta delta;        ///< what changed (sequence = new map state)
+  bool rebuilt = false;     ///< a re-integrated tree was swapped in before this insert
+};
+
+class Mapper {
+ public:
+  explicit Mapper(MapperOptions options = {});
+  ~Mapper();
+  Mapper(const Mapper&) = delete;
+  Mapper& operator=(const Mapper&) = delete;
+
+  /// Inserts one frame. `points_camera`: valid stereo points, camera optical frame, metres (non-finite
+  /// points are dropped). `free_rays_camera`: directions of pixels with no or too-far depth (need not be
+  /// unit). `node_id` >= 0 stores the frame as keyframe `node_id` (replacing an older one with the
+  /// same id). Throws kestrel::InputError("T_map_camera", ...) for a non-finite pose.
+  InsertResult insert(const std::vector<Eigen::Vector3f>& points_camera,
+                      const std::vector<Eigen::Vector3f>& free_rays_camera, const Eigen::Isometry3d& T_map_camera,
+                      int64_t node_id = -1);
+
+  /// New poses for stored keyframes (e.g. after a loop closure). Starts a background rebuild of the
+  /// whole map from the keyframe store at the new poses; keyframes inserted while it runs are
+  /// replayed onto the new tree at swap time. Unknown ids are ignored (returns how many matched).
+  size_t update_poses(const std::map<int64_t, Eigen::Isometry3d>& T_map_camera_by_node);
+  /// Swaps in a finished rebuild. Returns the requires_snapshot delta if it did.
+  std::optional<OctreeDelta> poll_rebuild();
+  bool rebuild_running() const;
+  /// Blocks until a running rebuild finishes and swaps it in (tests, shutdown).
+  std::optional<OctreeDelta> wait_for_rebuild();
+
+  const octomap::OcTree& tree() const { return *tree_; }
+  uint64_t sequence() const { return sequence_; }
+  OctreeSnapshot snapshot(bool binary = false) const { return make_snapshot(*tree_, sequence_, binary); }
+  const std::map<int64_t, Keyframe>& keyframes() const { return keyframes_; }
+  const MapperOptions& options() const { return options_; }
+
+  /// Clears the map (the keyframe store too); returns the requires_snapshot delta.
+  OctreeDelta clear();
+  /// Saves atomically (.bt or .ot by extension).
+  void save(const std::string& path) const;
+  /// Autosaves if autosave_path is set and the period elapsed; returns true when it saved.
+  bool maybe_autosave(std::chrono::steady_clock::time_point now = std::chrono::steady_clock::now());
+
+ private:
+  std::unique_ptr<octomap::OcTree> make_tree() const;
+  void configure_tree(octomap::OcTree& tree) const;
+  IntegrationStats integrate(octomap::OcTree& tree, const Keyframe& frame, std::vector<LeafRecord>* changed);
+  OctreeDelta discontinuity();
+
+  MapperOptions options_;
+  FastIntegrator integrator_;
+  std::unique_ptr<octomap::OcTree> tree_;
+  uint64_t sequence_ = 0;
+  std::map<int64_t, Keyframe> keyframes_;
+  std::vector<int64_t> inserted_during_rebuild_;
+  std::chrono::steady_clock::time_point last_autosave_;
+
+  std::thread rebuild_thread_;
+  std::atomic<bool> rebuild_done_{false};
+  bool rebuild_active_ = false;
+  std::unique_ptr<octomap::OcTree> rebuilt_tree_;
+};
+
+}  // namespace kestrel::octomap_mapper

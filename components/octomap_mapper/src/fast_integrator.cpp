@@ -1,0 +1,600 @@
+// Kestrel's batched, deduplicated, multi-threaded point-cloud insertion (see fast_integrator.h).
+//
+// Exactness notes (why the result equals OcTree::insertPointCloud bit for bit):
+//  * ray keys: the DDA below reproduces computeRayKeys' arithmetic (float direction/length,
+//    double tMax/tDelta, the same tie-breaking between axes, the same two stop tests);
+//  * the per-endpoint range test and max-range truncation use OctoMap's float Vector3 maths;
+//  * each unique key is updated once per frame in both implementations; the value found at a key
+//    before the frame decides OctoMap's early abort (updateNode returns when the node already sits
+//    at the clamping bound), and pruning/expansion never change the value seen at a key, so the
+//    order of updates does not matter for the leaves;
+//  * every inner node on the path of a non-aborted update ends "pruned if collapsible, else
+//    max-child occupancy", which is what updateNodeRecurs leaves after its last visit.
+#include "kestrel/octomap_mapper/fast_integrator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+namespace kestrel::octomap_mapper {
+namespace {
+
+using octomap::OcTreeKey;
+using octomap::OcTreeNode;
+using octomap::point3d;
+
+/// Legal access to OcTreeBaseImpl's protected root pointer and node counter (pointer-to-member
+/// formed through a derived class), needed to create the root of an empty tree.
+struct TreeAccess : octomap::OcTree {
+  static auto root_member() { return &TreeAccess::root; }
+  static auto size_member() { return &TreeAccess::tree_size; }
+};
+
+OcTreeNode* ensure_root(octomap::OcTree& tree, bool* created) {
+  auto root_ptr = TreeAccess::root_member();
+  OcTreeNode*& root = tree.*root_ptr;
+  *created = false;
+  if (root == nullptr) {
+    root = new OcTreeNode();
+    auto size_ptr = TreeAccess::size_member();
+    (tree.*size_ptr)++;
+    *created = true;
+  }
+  return root;
+}
+
+inline uint64_t spread_bits(uint64_t v) {
+  // Spread the 16 low bits of v so that bit i lands at bit 3i.
+  v &= 0xFFFF;
+  v = (v | (v << 16)) & 0x0000FF0000FFull;
+  v = (v | (v << 8)) & 0x00F00F00F00Full;
+  v = (v | (v << 4)) & 0x0C30C30C30C3ull;
+  v = (v | (v << 2)) & 0x249249249249ull;
+  return v;
+}
+
+inline uint16_t compact_bits(uint64_t v) {
+  v &= 0x249249249249ull;
+  v = (v | (v >> 2)) & 0x0C30C30C30C3ull;
+  v = (v | (v >> 4)) & 0x00F00F00F00Full;
+  v = (v | (v >> 8)) & 0x0000FF0000FFull;
+  v = (v | (v >> 16)) & 0xFFFF;
+  return static_cast<uint16_t>(v);
+}
+
+inline OcTreeKey key_from_morton(uint64_t code) {
+  return OcTreeKey(compact_bits(code), compact_bits(code >> 1), compact_bits(code >> 2));
+}
+
+/// Key of the centre of the node at `depth` containing `key` (OctoMap's iterator convention).
+inline OcTreeKey node_key(const OcTreeKey& key, unsigned depth) {
+  if (depth >= 16) return key;
+  const unsigned low = 16 - depth;
+  const uint16_t mask = static_cast<uint16_t>(0xFFFFu << low);
+  const uint16_t centre = static_cast<uint16_t>(1u << (low - 1));
+  return OcTreeKey(static_cast<uint16_t>((key[0] & mask) | centre),
+                   static_cast<uint16_t>((key[1] & mask) | centre),
+                   static_cast<uint16_t>((key[2] & mask) | centre));
+}
+
+inline unsigned child_index(uint64_t code, unsigned depth) {
+  // The child of a node at `depth` is selected by key bit (15 - depth) of each axis.
+  return static_cast<unsigned>((code >> (3 * (15 - depth))) & 7u);
+}
+
+/// Per-thread key accumulator: a dense bitmap over the frame's key box, with an overflow list
+/// for keys outside it (cannot happen for the computed box, but keeps the code total).
+struct KeyBox {
+  int lo[3] = {0, 0, 0};
+  int n[3] = {0, 0, 0};
+  bool dense = false;
+};
+
+struct KeySink {
+  const KeyBox* box = nullptr;
+  std::vector<uint64_t> free_bits;
+  std::vector<uint64_t> occ_bits;
+  std::vector<uint64_t> free_overflow;  // Morton codes
+  std::vector<uint64_t> occ_overflow;
+
+  void reset(const KeyBox& b) {
+    box = &b;
+    const size_t cells = b.dense ? static_cast<size_t>(b.n[0]) * b.n[1] * b.n[2] : 0;
+    free_bits.assign((cells + 63) / 64, 0);
+    occ_bits.assign((cells + 63) / 64, 0);
+    free_overflow.clear();
+    occ_overflow.clear();
+  }
+  inline bool index_of(const OcTreeKey& k, size_t* idx) const {
+    if (!box->dense) return false;
+    const unsigned x = static_cast<unsigned>(k[0] - box->lo[0]);
+    const unsigned y = static_cast<unsigned>(k[1] - box->lo[1]);
+    const unsigned z = static_cast<unsigned>(k[2] - box->lo[2]);
+    if (x >= static_cast<unsigned>(box->n[0]) || y >= static_cast<unsigned>(box->n[1]) ||
+        z >= static_cast<unsigned>(box->n[2]))
+      return false;
+    *idx = (static_cast<size_t>(z) * box->n[1] + y) * box->n[0] + x;
+    return true;
+  }
+  inline void add_free(const OcTreeKey& k) {
+    size_t idx;
+    if (index_of(k, &idx))
+      free_bits[idx >> 6] |= (uint64_t{1} << (idx & 63));
+    else
+      free_overflow.push_back(morton_code(k));
+  }
+  inline void add_occupied(const OcTreeKey& k) {
+    size_t idx;
+    if (index_of(k, &idx))
+      occ_bits[idx >> 6] |= (uint64_t{1} << (idx & 63));
+    else
+      occ_overflow.push_back(morton_code(k));
+  }
+};
+
+/// One ray to trace: origin -> end; `occupied_end` marks the end voxel occupied.
+struct Ray {
+  point3d end;
+  bool occupied_end = false;
+};
+
+/// The 3D DDA of computeRayKeys (Amanatides & Woo), marking every visited key except the end key.
+/// Returns false when an end is outside the tree (OctoMap then skips the ray).
+void trace_ray(const octomap::OcTree& tree, const point3d& origin, const OcTreeKey& key_origin,
+               const point3d& end, KeySink* sink) {
+  OcTreeKey key_end;
+  if (!tree.coordToKeyChecked(end, key_end)) return;
+  if (key_origin == key_end) return;
+  sink->add_free(key_origin);
+
+  point3d direction = end - origin;
+  const float length = static_cast<float>(direction.norm());
+  direction /= length;
+  const double resolution = tree.getResolution();
+
+  int step[3];
+  double t_max[3];
+  double t_delta[3];
+  OcTreeKey current = key_origin;
+  for (int i = 0; i < 3; ++i) {
+    const float d = direction(i);
+    step[i] = d > 0.0f ? 1 : (d < 0.0f ? -1 : 0);
+    if (step[i] != 0) {
+      double border = tree.keyToCoord(current[i]);
+      border += static_cast<float>(step[i] * resolution * 0.5);
+      t_max[i] = (border - origin(i)) / d;
+      t_delta[i] = resolution / std::fabs(d);
+    } else {
+      t_max[i] = std::numeric_limits<double>::max();
+      t_delta[i] = std::numeric_limits<double>::max();
+    }
+  }
+
+  for (;;) {
+    int dim;
+    if (t_max[0] < t_max[1])
+      dim = t_max[0] < t_max[2] ? 0 : 2;
+    else
+      dim = t_max[1] < t_max[2] ? 1 : 2;
+    current[dim] = static_cast<octomap::key_type>(current[dim] + step[dim]);
+    t_max[dim] += t_delta[dim];
+    if (current == key_end) break;
+    const double travelled = std::min(std::min(t_max[0], t_max[1]), t_max[2]);
+    if (travelled > length) break;
+    sink->add_free(current);
+  }
+}
+
+/// Builds the rays of a frame exactly as OccupancyOcTreeBase::computeUpdate decides them.
+void build_rays(const std::vector<point3d>& points, const std::vector<point3d>& free_ends,
+                const point3d& origin, double max_range, std::vector<Ray>* rays) {
+  rays->clear();
+  rays->reserve(points.size() + free_ends.size());
+  auto truncated = [&](const point3d& p) {
+    const point3d direction = (p - origin).normalized();
+    return origin + direction * static_cast<float>(max_range);
+  };
+  for (const point3d& p : points) {
+    if (max_range < 0.0 || (p - origin).norm() <= max_range)
+      rays->push_back({p, true});
+    else
+      rays->push_back({truncated(p), false});
+  }
+  for (const point3d& p : free_ends) {
+    if (max_range < 0.0)
+      rays->push_back({p, false});
+    else
+      rays->push_back({truncated(p), false});
+  }
+}
+
+KeyBox compute_box(const octomap::OcTree& tree, const std::vector<Ray>& rays, const OcTreeKey& key_origin) {
+  KeyBox box;
+  int lo[3] = {key_origin[0], key_origin[1], key_origin[2]};
+  int hi[3] = {key_origin[0], key_origin[1], key_origin[2]};
+  OcTreeKey k;
+  for (const Ray& r : rays) {
+    if (!tree.coordToKeyChecked(r.end, k)) continue;
+    for (int i = 0; i < 3; ++i) {
+      lo[i] = std::min(lo[i], static_cast<int>(k[i]));
+      hi[i] = std::max(hi[i], static_cast<int>(k[i]));
+    }
+  }
+  // The DDA can step one voxel past the end key through discretisation error; keep a margin.
+  constexpr int kMargin = 2;
+  double cells = 1.0;
+  for (int i = 0; i < 3; ++i) {
+    box.lo[i] = lo[i] - kMargin;
+    box.n[i] = hi[i] - lo[i] + 1 + 2 * kMargin;
+    cells *= box.n[i];
+  }
+  box.dense = cells <= 512.0 * 1024 * 1024;  // 64 MB per bitmap at most
+  return box;
+}
+
+struct Item {
+  uint64_t code;
+  float update;
+  bool skip;
+};
+
+struct UpdateContext {
+  octomap::OcTree* tree;
+  float clamp_min;
+  float clamp_max;
+  float occ_threshold;
+  float dynamic_clear;
+  std::vector<LeafRecord>* changed;
+  size_t skipped = 0;
+};
+
+inline float effective_update(const UpdateContext& c, float update, float current) {
+  if (c.dynamic_clear < 0.0f && update < 0.0f && current > c.occ_threshold) return c.dynamic_clear;
+  return update;
+}
+
+inline bool aborts(const UpdateContext& c, float update, float current) {
+  return (update >= 0.0f && current >= c.clamp_max) || (update <= 0.0f && current <= c.clamp_min);
+}
+
+/// One descent over Morton-sorted unique keys [begin, end) below `node` (at `depth`).
+/// Returns true when a leaf under the node changed (the node is then pruned or refreshed).
+bool update_recursive(UpdateContext& c, OcTreeNode* node, unsigned depth, Item* begin, Item* end,
+                      bool just_created) {
+  octomap::OcTree& tree = *c.tree;
+  if (depth == 16) {
+    Item& item = *begin;  // keys are unique, so exactly one item reaches a leaf
+    float update = item.update;
+    if (!just_created) {
+      const float current = node->getLogOdds();
+      update = effective_update(c, update, current);
+      if (aborts(c, update, current)) {
+        ++c.skipped;
+        return false;
+      }
+    }
+    node->addValue(update);
+    if (node->getLogOdds() < c.clamp_min)
+      node->setLogOdds(c.clamp_min);
+    else if (node->getLogOdds() > c.clamp_max)
+      node->setLogOdds(c.clamp_max);
+    if (c.changed) c.changed->push_back({key_from_morton(item.code), 16, node->getLogOdds()});
+    return true;
+  }
+
+  if (!just_created && !tree.nodeHasChildren(node)) {
+    // A pruned node covers all these keys with one value: decide OctoMap's early abort for each
+    // key against it before expanding (expansion copies the value, so it is the value every key sees).
+    const float current = node->getLogOdds();
+    bool any = false;
+    for (Item* it = begin; it != end; ++it) {
+      if (it->skip) continue;
+      it->skip = aborts(c, effective_update(c, it->update, current), current);
+      if (it->skip) ++c.skipped;
+      any = any || !it->skip;
+    }
+    if (!any) return false;
+    tree.expandNode(node);
+  }
+
+  const size_t changed_before = c.changed ? c.changed->size() : 0;
+  bool touched = false;
+  for (Item* it = begin; it != end;) {
+    const unsigned pos = child_index(it->code, depth);
+    Item* group_end = it + 1;
+    bool all_skipped = it->skip;
+    while (group_end != end && child_index(group_end->code, depth) == pos) {
+      all_skipped = all_skipped && group_end->skip;
+      ++group_end;
+    }
+    if (!all_skipped) {
+      OcTreeNode* child;
+      bool created = false;
+      if (tree.nodeChildExists(node, pos)) {
+        child = tree.getNodeChild(node, pos);
+      } else {
+        child = tree.createNodeChild(node, pos);
+        created = true;
+      }
+      // Skipped items inside a group still need to be ignored at the leaves below.
+      if (std::any_of(it, group_end, [](const Item& x) { return x.skip; })) {
+        std::vector<Item> kept;
+        for (Item* x = it; x != group_end; ++x)
+          if (!x->skip) kept.push_back(*x);
+        touched = update_recursive(c, child, depth + 1, kept.data(), kept.data() + kept.size(), created) ||
+                  touched;
+      } else {
+        touched = update_recursive(c, child, depth + 1, it, group_end, created) || touched;
+      }
+    }
+    it = group_end;
+  }
+  if (!touched) return false;
+  if (tree.pruneNode(node)) {
+    if (c.changed) {
+      c.changed->resize(changed_before);
+      c.changed->push_back({node_key(key_from_morton(begin->code), depth), static_cast<uint8_t>(depth),
+                            node->getLogOdds()});
+    }
+  } else {
+    node->updateOccupancyChildren();
+  }
+  return true;
+}
+
+/// Collects the set bits of a bitmap as Morton-coded items.
+void append_items(const KeyBox& box, const std::vector<uint64_t>& bits, float update, std::vector<Item>* out) {
+  const size_t nx = box.n[0], ny = box.n[1];
+  for (size_t w = 0; w < bits.size(); ++w) {
+    uint64_t word = bits[w];
+    while (word) {
+      const int b = __builtin_ctzll(word);
+      word &= word - 1;
+      const size_t idx = w * 64 + static_cast<size_t>(b);
+      const size_t x = idx % nx;
+      const size_t y = (idx / nx) % ny;
+      const size_t z = idx / (nx * ny);
+      const OcTreeKey k(static_cast<uint16_t>(box.lo[0] + static_cast<int>(x)),
+                        static_cast<uint16_t>(box.lo[1] + static_cast<int>(y)),
+                        static_cast<uint16_t>(box.lo[2] + static_cast<int>(z)));
+      out->push_back({morton_code(k), update, false});
+    }
+  }
+}
+
+void radix_sort(std::vector<Item>* items) {
+  // LSD radix sort on the 48-bit Morton code, 3 passes of 16 bits.
+  std::vector<Item> tmp(items->size());
+  std::vector<uint32_t> count(65536);
+  for (int pass = 0; pass < 3; ++pass) {
+    const int shift = 16 * pass;
+    std::fill(count.begin(), count.end(), 0u);
+    for (const Item& it : *items) ++count[(it.code >> shift) & 0xFFFF];
+    uint32_t sum = 0;
+    for (uint32_t& c : count) {
+      const uint32_t v = c;
+      c = sum;
+      sum += v;
+    }
+    for (const Item& it : *items) tmp[count[(it.code >> shift) & 0xFFFF]++] = it;
+    items->swap(tmp);
+  }
+}
+
+}  // namespace
+
+uint64_t morton_code(const OcTreeKey& key) {
+  return spread_bits(key[0]) | (spread_bits(key[1]) << 1) | (spread_bits(key[2]) << 2);
+}
+
+FastIntegrator::FastIntegrator(IntegratorOptions options) : options_(options) {
+  if (options_.threads < 1) options_.threads = 1;
+  if (!(options_.dynamic_clear_log_odds <= 0.0f))
+    throw std::invalid_argument("dynamic_clear_log_odds must be <= 0");
+}
+
+IntegrationStats FastIntegrator::insert(octomap::OcTree& tree, const std::vector<point3d>& points,
+                                        const point3d& origin, const std::vector<point3d>& free_ray_ends,
+                                        std::vector<LeafRecord>* changed) {
+  IntegrationStats stats;
+  stats.points = points.size();
+  stats.free_rays = free_ray_ends.size();
+  if (changed) changed->clear();
+  OcTreeKey key_origin;
+  if (!tree.coordToKeyChecked(origin, key_origin)) return stats;  // OctoMap skips every ray too
+
+  std::vector<Ray> rays;
+  build_rays(points, free_ray_ends, origin, options_.max_range, &rays);
+  const KeyBox box = compute_box(tree, rays, key_origin);
+
+  // Trace rays in parallel chunks, one sink per worker.
+  const int threads = rays.size() < 4096 ? 1 : options_.threads;
+  stats.threads_used = threads;
+  std::vector<KeySink> sinks(threads);
+  auto work = [&](int t) {
+    KeySink& sink = sinks[t];
+    sink.reset(box);
+    const size_t begin = rays.size() * t / threads;
+    const size_t end = rays.size() * (t + 1) / threads;
+    OcTreeKey k;
+    for (size_t i = begin; i < end; ++i) {
+      const Ray& r = rays[i];
+      trace_ray(tree, origin, key_origin, r.end, &sink);
+      if (r.occupied_end && tree.coordToKeyChecked(r.end, k)) sink.add_occupied(k);
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
+  work(0);
+  for (auto& th : pool) th.join();
+
+  // Merge: OR the bitmaps, then occupied wins over free.
+  KeySink& merged = sinks[0];
+  for (int t = 1; t < threads; ++t) {
+    for (size_t w = 0; w < merged.free_bits.size(); ++w) {
+      merged.free_bits[w] |= sinks[t].free_bits[w];
+      merged.occ_bits[w] |= sinks[t].occ_bits[w];
+    }
+    merged.free_overflow.insert(merged.free_overflow.end(), sinks[t].free_overflow.begin(),
+                                sinks[t].free_overflow.end());
+    merged.occ_overflow.insert(merged.occ_overflow.end(), sinks[t].occ_overflow.begin(),
+                               sinks[t].occ_overflow.end());
+  }
+  for (size_t w = 0; w < merged.free_bits.size(); ++w) merged.free_bits[w] &= ~merged.occ_bits[w];
+
+  const float hit = tree.getProbHitLog();
+  const float miss = tree.getProbMissLog();
+  std::vector<Item> items;
+  append_items(box, merged.free_bits, miss, &items);
+  append_items(box, merged.occ_bits, hit, &items);
+  if (!merged.free_overflow.empty() || !merged.occ_overflow.empty()) {
+    auto uniq = [](std::vector<uint64_t>& v) {
+      std::sort(v.begin(), v.end());
+      v.erase(std::unique(v.begin(), v.end()), v.end());
+    };
+    uniq(merged.free_overflow);
+    uniq(merged.occ_overflow);
+    stats.overflow_keys = merged.free_overflow.size() + merged.occ_overflow.size();
+    for (uint64_t code : merged.free_overflow)
+      if (!std::binary_search(merged.occ_overflow.begin(), merged.occ_overflow.end(), code))
+        items.push_back({code, miss, false});
+    for (uint64_t code : merged.occ_overflow) items.push_back({code, hit, false});
+  }
+  for (const Item& it : items) (it.update > 0.0f ? stats.occupied_keys : stats.free_keys)++;
+  if (items.empty()) return stats;
+  radix_sort(&items);
+
+  UpdateContext ctx{&tree,
+                    static_cast<float>(tree.getClampingThresMinLog()),
+                    static_cast<float>(tree.getClampingThresMaxLog()),
+                    static_cast<float>(tree.getOccupancyThresLog()),
+                    options_.dynamic_clear_log_odds,
+                    changed};
+  bool root_created = false;
+  OcTreeNode* root = ensure_root(tree, &root_created);
+  update_recursive(ctx, root, 0, items.data(), items.data() + items.size(), root_created);
+  stats.skipped_keys = ctx.skipped;
+  return stats;
+}
+
+namespace {
+
+struct RecordItem {
+  uint64_t code;
+  LeafRecord record;
+};
+
+/// Turns `node` into a leaf with value `log_odds`, freeing its whole subtree through OctoMap's
+/// own pruneNode so that node bookkeeping (tree size, child arrays) stays consistent.
+void make_leaf(octomap::OcTree& tree, OcTreeNode* node, float log_odds) {
+  if (tree.nodeHasChildren(node)) {
+    for (unsigned i = 0; i < 8; ++i) {
+      OcTreeNode* child = tree.nodeChildExists(node, i) ? tree.getNodeChild(node, i) : tree.createNodeChild(node, i);
+      make_leaf(tree, child, log_odds);
+    }
+    tree.pruneNode(node);
+  }
+  node->setLogOdds(log_odds);
+}
+
+void apply_recursive(octomap::OcTree& tree, OcTreeNode* node, unsigned depth, const RecordItem* begin,
+                     const RecordItem* end, bool just_created) {
+  if (begin->record.depth == depth) {
+    if (end - begin != 1) throw std::invalid_argument("octree delta: overlapping records");
+    make_leaf(tree, node, begin->record.log_odds);
+    return;
+  }
+  if (!just_created && !tree.nodeHasChildren(node)) tree.expandNode(node);
+  for (const RecordItem* it = begin; it != end;) {
+    const unsigned pos = child_index(it->code, depth);
+    const RecordItem* group_end = it + 1;
+    while (group_end != end && child_index(group_end->code, depth) == pos) ++group_end;
+    bool created = false;
+    OcTreeNode* child;
+    if (tree.nodeChildExists(node, pos)) {
+      child = tree.getNodeChild(node, pos);
+    } else {
+      child = tree.createNodeChild(node, pos);
+      created = true;
+    }
+    apply_recursive(tree, child, depth + 1, it, group_end, created);
+    it = group_end;
+  }
+  if (!tree.pruneNode(node)) node->updateOccupancyChildren();
+}
+
+}  // namespace
+
+void apply_leaf_records(octomap::OcTree& tree, std::vector<LeafRecord> records) {
+  if (records.empty()) return;
+  std::vector<RecordItem> items;
+  items.reserve(records.size());
+  for (const LeafRecord& r : records) {
+    if (r.depth > 16) throw std::invalid_argument("octree delta: depth > 16");
+    if (!std::isfinite(r.log_odds)) throw std::invalid_argument("octree delta: non-finite log-odds");
+    // Morton code of the first finest-level key inside the node: its range is [code, code + 8^(16-d)).
+    const OcTreeKey centre = node_key(r.key, r.depth);
+    const unsigned low = 16u - r.depth;
+    const uint16_t mask = static_cast<uint16_t>(low >= 16 ? 0 : (0xFFFFu << low));
+    const OcTreeKey first(static_cast<uint16_t>(centre[0] & mask), static_cast<uint16_t>(centre[1] & mask),
+                          static_cast<uint16_t>(centre[2] & mask));
+    items.push_back({morton_code(first), r});
+  }
+  std::sort(items.begin(), items.end(),
+            [](const RecordItem& a, const RecordItem& b) { return a.code < b.code; });
+  for (size_t i = 1; i < items.size(); ++i) {
+    const unsigned low = 16u - items[i - 1].record.depth;
+    const uint64_t span = low >= 16 ? (uint64_t{1} << 48) : (uint64_t{1} << (3 * low));
+    if (items[i].code < items[i - 1].code + span)
+      throw std::invalid_argument("octree delta: overlapping records");
+  }
+  bool created = false;
+  OcTreeNode* root = ensure_root(tree, &created);
+  apply_recursive(tree, root, 0, items.data(), items.data() + items.size(), created);
+}
+
+std::vector<LeafRecord> collect_leaves(const octomap::OcTree& tree) {
+  std::vector<LeafRecord> out;
+  out.reserve(tree.getNumLeafNodes());
+  for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it)
+    out.push_back({it.getKey(), static_cast<uint8_t>(it.getDepth()), it->getLogOdds()});
+  return out;
+}
+
+bool trees_identical(const octomap::OcTree& a, const octomap::OcTree& b, std::string* why) {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (a.getResolution() != b.getResolution()) return fail("resolution differs");
+  if (a.size() != b.size())
+    return fail("node count differs: " + std::to_string(a.size()) + " vs " + std::to_string(b.size()));
+  const auto la = collect_leaves(a);
+  const auto lb = collect_leaves(b);
+  if (la.size() != lb.size())
+    return fail("leaf count differs: " + std::to_string(la.size()) + " vs " + std::to_string(lb.size()));
+  for (size_t i = 0; i < la.size(); ++i) {
+    uint32_t va, vb;
+    std::memcpy(&va, &la[i].log_odds, 4);
+    std::memcpy(&vb, &lb[i].log_odds, 4);
+    if (!(la[i].key == lb[i].key) || la[i].depth != lb[i].depth || va != vb) {
+      std::ostringstream m;
+      m << "leaf " << i << " differs: key (" << la[i].key[0] << "," << la[i].key[1] << "," << la[i].key[2]
+        << ") d" << int(la[i].depth) << " v" << la[i].log_odds << " vs (" << lb[i].key[0] << "," << lb[i].key[1]
+        << "," << lb[i].key[2] << ") d" << int(lb[i].depth) << " v" << lb[i].log_odds;
+      return fail(m.str());
+    }
+  }
+  // Inner nodes too: OctoMap's full serialisation holds every node's value and child layout.
+  std::ostringstream sa, sb;
+  a.writeData(sa);
+  b.writeData(sb);
+  if (sa.str() != sb.str()) return fail("serialised trees differ (inner node values or layout)");
+  return true;
+}
+
+}  // namespace kestrel::octomap_mapper

@@ -1,0 +1,239 @@
+#include "kestrel/octomap_mapper/mapper.h"
+
+#include <sys/stat.h>
+
+#include <cmath>
+#include <stdexcept>
+
+#include "kestrel/common/error.h"
+#include "kestrel/common/log.h"
+#include "kestrel/common/parameters.h"
+#include "kestrel/octomap_mapper/map_io.h"
+
+namespace kestrel::octomap_mapper {
+namespace {
+
+bool pose_finite(const Eigen::Isometry3d& T) { return T.matrix().allFinite(); }
+
+bool file_exists(const std::string& path) {
+  struct stat st;
+  return ::stat(path.c_str(), &st) == 0;
+}
+
+IntegratorOptions integrator_options(const MapperOptions& o) {
+  IntegratorOptions io;
+  io.max_range = o.max_range;
+  io.threads = o.threads;
+  io.dynamic_clear_log_odds = static_cast<float>(o.dynamic_clear_log_odds);
+  return io;
+}
+
+void validate(const MapperOptions& o) {
+  auto bad = [](const std::string& field, const std::string& msg) { throw InputError("MapperOptions", field, msg); };
+  if (!(o.resolution > 0.0) || !std::isfinite(o.resolution)) bad("resolution", "must be > 0");
+  if (!std::isfinite(o.max_range)) bad("max_range", "must be finite (< 0 = unlimited)");
+  if (!(o.prob_hit > 0.5 && o.prob_hit < 1.0)) bad("prob_hit", "must be in (0.5, 1)");
+  if (!(o.prob_miss > 0.0 && o.prob_miss < 0.5)) bad("prob_miss", "must be in (0, 0.5)");
+  if (!(o.clamping_min > 0.0 && o.clamping_min < o.clamping_max && o.clamping_max < 1.0))
+    bad("clamping_min", "need 0 < clamping_min < clamping_max < 1");
+  if (!(o.occupancy_threshold > 0.0 && o.occupancy_threshold < 1.0)) bad("occupancy_threshold", "must be in (0, 1)");
+  if (!(o.dynamic_clear_log_odds <= 0.0)) bad("dynamic_clear_log_odds", "must be <= 0");
+  if (o.threads < 1) bad("threads", "must be >= 1");
+  if (!(o.autosave_period_s > 0.0)) bad("autosave_period_s", "must be > 0");
+}
+
+}  // namespace
+
+MapperOptions MapperOptions::from_parameters(const Parameters& p) {
+  MapperOptions o;
+  o.resolution = p.get_double("resolution", o.resolution, 0.001, 10.0);
+  o.max_range = p.get_double("max_range", o.max_range);
+  o.prob_hit = p.get_double("prob_hit", o.prob_hit, 0.5, 1.0);
+  o.prob_miss = p.get_double("prob_miss", o.prob_miss, 0.0, 0.5);
+  o.clamping_min = p.get_double("clamping_min", o.clamping_min, 0.0, 1.0);
+  o.clamping_max = p.get_double("clamping_max", o.clamping_max, 0.0, 1.0);
+  o.occupancy_threshold = p.get_double("occupancy_threshold", o.occupancy_threshold, 0.0, 1.0);
+  o.dynamic_clear_log_odds = p.get_double("dynamic_clear_log_odds", o.dynamic_clear_log_odds, -100.0, 0.0);
+  o.ground_filter = p.get_bool("ground_filter", o.ground_filter);
+  o.ground_z = p.get_double("ground_z", o.ground_z);
+  o.threads = static_cast<int>(p.get_int("threads", o.threads, 1, 64));
+  o.keep_keyframes = p.get_bool("keep_keyframes", o.keep_keyframes);
+  o.autosave_path = p.get_string("autosave_path", o.autosave_path);
+  o.autosave_period_s = p.get_double("autosave_period_s", o.autosave_period_s, 0.001);
+  o.load_path = p.get_string("load_path", o.load_path);
+  return o;
+}
+
+Mapper::Mapper(MapperOptions options)
+    : options_((validate(options), options)), integrator_(integrator_options(options_)) {
+  if (!options_.load_path.empty() && file_exists(options_.load_path)) {
+    tree_ = load_map(options_.load_path);
+    if (std::fabs(tree_->getResolution() - options_.resolution) > 1e-9)
+      throw InputError(options_.load_path, "res",
+                       "map resolution " + std::to_string(tree_->getResolution()) + " differs from the configured " +
+                           std::to_string(options_.resolution));
+    configure_tree(*tree_);
+    KLOG_INFO("mapper", "continuing map " << options_.load_path << " (" << tree_->getNumLeafNodes() << " leaves)");
+  } else {
+    tree_ = make_tree();
+  }
+  last_autosave_ = std::chrono::steady_clock::now();
+}
+
+Mapper::~Mapper() {
+  if (rebuild_thread_.joinable()) rebuild_thread_.join();
+}
+
+void Mapper::configure_tree(octomap::OcTree& tree) const {
+  tree.setProbHit(options_.prob_hit);
+  tree.setProbMiss(options_.prob_miss);
+  tree.setClampingThresMin(options_.clamping_min);
+  tree.setClampingThresMax(options_.clamping_max);
+  tree.setOccupancyThres(options_.occupancy_threshold);
+}
+
+std::unique_ptr<octomap::OcTree> Mapper::make_tree() const {
+  auto tree = std::make_unique<octomap::OcTree>(options_.resolution);
+  configure_tree(*tree);
+  return tree;
+}
+
+IntegrationStats Mapper::integrate(octomap::OcTree& tree, const Keyframe& frame, std::vector<LeafRecord>* changed) {
+  const Eigen::Isometry3d& T = frame.T_map_camera;
+  std::vector<octomap::point3d> points;
+  std::vector<octomap::point3d> free_ends;
+  points.reserve(frame.points.size());
+  // Free rays end beyond max range; the integrator truncates them to max range exactly like OctoMap
+  // truncates a too-far endpoint. With unlimited range they cannot be used.
+  const double free_length = options_.max_range > 0.0 ? 2.0 * options_.max_range + 1.0 : -1.0;
+  auto to_map = [&](const Eigen::Vector3d& p_camera) {
+    const Eigen::Vector3d p = T * p_camera;
+    return octomap::point3d(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
+  };
+  auto add_free = [&](const Eigen::Vector3f& dir) {
+    if (free_length < 0.0 || !dir.allFinite()) return;
+    const float n = dir.norm();
+    if (!(n > 0.0f)) return;
+    free_ends.push_back(to_map(dir.cast<double>() / n * free_length));
+  };
+  for (const Eigen::Vector3f& p : frame.points) {
+    if (!p.allFinite()) continue;  // no usable direction for a NaN point
+    const octomap::point3d pm = to_map(p.cast<double>());
+    if (options_.ground_filter && pm.z() < options_.ground_z) continue;
+    points.push_back(pm);
+  }
+  for (const Eigen::Vector3f& d : frame.free_rays) add_free(d);
+  const Eigen::Vector3d o = T.translation();
+  const octomap::point3d origin(static_cast<float>(o.x()), static_cast<float>(o.y()), static_cast<float>(o.z()));
+  return integrator_.insert(tree, points, origin, free_ends, changed);
+}
+
+InsertResult Mapper::insert(const std::vector<Eigen::Vector3f>& points_camera,
+                            const std::vector<Eigen::Vector3f>& free_rays_camera, const Eigen::Isometry3d& T_map_camera,
+                            int64_t node_id) {
+  if (!pose_finite(T_map_camera)) throw InputError("T_map_camera", "pose", "non-finite transform");
+  InsertResult result;
+  if (auto swapped = poll_rebuild()) {
+    result.rebuilt = true;
+    (void)swapped;  // the caller sees `rebuilt`; this insert's delta carries requires_snapshot
+  }
+  Keyframe frame;
+  frame.node_id = node_id;
+  frame.points = points_camera;
+  frame.free_rays = free_rays_camera;
+  frame.T_map_camera = T_map_camera;
+  result.stats = integrate(*tree_, frame, &result.delta.records);
+  ++sequence_;
+  result.delta.sequence = sequence_;
+  result.delta.resolution = tree_->getResolution();
+  if (result.rebuilt) {
+    // Replicas cannot follow a swap incrementally: mark the discontinuity, they fetch a snapshot.
+    result.delta.requires_snapshot = true;
+    result.delta.records.clear();
+  }
+  if (node_id >= 0 && options_.keep_keyframes) {
+    keyframes_[node_id] = std::move(frame);
+    if (rebuild_active_) inserted_during_rebuild_.push_back(node_id);
+  }
+  maybe_autosave();
+  return result;
+}
+
+size_t Mapper::update_poses(const std::map<int64_t, Eigen::Isometry3d>& poses) {
+  size_t matched = 0;
+  for (const auto& [id, T] : poses) {
+    if (!pose_finite(T)) throw InputError("update_poses", "node " + std::to_string(id), "non-finite transform");
+    auto it = keyframes_.find(id);
+    if (it == keyframes_.end()) continue;
+    it->second.T_map_camera = T;
+    ++matched;
+  }
+  if (matched == 0) return 0;
+  if (rebuild_thread_.joinable()) rebuild_thread_.join();  // a newer correction supersedes it
+  rebuilt_tree_.reset();
+  rebuild_done_ = false;
+  rebuild_active_ = true;
+  inserted_during_rebuild_.clear();
+  // The worker gets its own copy of the store, so insert() may keep adding keyframes meanwhile.
+  auto frames = std::make_shared<std::vector<Keyframe>>();
+  frames->reserve(keyframes_.size());
+  for (const auto& kv : keyframes_) frames->push_back(kv.second);
+  rebuild_thread_ = std::thread([this, frames]() {
+    auto tree = make_tree();
+    for (const Keyframe& f : *frames) integrate(*tree, f, nullptr);
+    rebuilt_tree_ = std::move(tree);
+    rebuild_done_ = true;
+  });
+  return matched;
+}
+
+bool Mapper::rebuild_running() const { return rebuild_active_ && !rebuild_done_; }
+
+std::optional<OctreeDelta> Mapper::poll_rebuild() {
+  if (!rebuild_active_ || !rebuild_done_) return std::nullopt;
+  rebuild_thread_.join();
+  rebuild_active_ = false;
+  for (int64_t id : inserted_during_rebuild_) {
+    auto it = keyframes_.find(id);
+    if (it != keyframes_.end()) integrate(*rebuilt_tree_, it->second, nullptr);
+  }
+  inserted_during_rebuild_.clear();
+  tree_ = std::move(rebuilt_tree_);
+  KLOG_INFO("mapper", "re-integrated " << keyframes_.size() << " keyframes after a pose update");
+  return discontinuity();
+}
+
+std::optional<OctreeDelta> Mapper::wait_for_rebuild() {
+  if (!rebuild_active_) return std::nullopt;
+  if (rebuild_thread_.joinable()) rebuild_thread_.join();
+  return poll_rebuild();
+}
+
+OctreeDelta Mapper::discontinuity() {
+  OctreeDelta d;
+  d.sequence = ++sequence_;
+  d.resolution = tree_->getResolution();
+  d.requires_snapshot = true;
+  return d;
+}
+
+OctreeDelta Mapper::clear() {
+  if (rebuild_thread_.joinable()) rebuild_thread_.join();
+  rebuild_active_ = false;
+  rebuilt_tree_.reset();
+  keyframes_.clear();
+  tree_ = make_tree();
+  return discontinuity();
+}
+
+void Mapper::save(const std::string& path) const { save_map(*tree_, path); }
+
+bool Mapper::maybe_autosave(std::chrono::steady_clock::time_point now) {
+  if (options_.autosave_path.empty()) return false;
+  if (std::chrono::duration<double>(now - last_autosave_).count() < options_.autosave_period_s) return false;
+  save(options_.autosave_path);
+  last_autosave_ = now;
+  return true;
+}
+
+}  // namespace kestrel::octomap_mapper
