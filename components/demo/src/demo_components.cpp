@@ -54,23 +54,35 @@ class DemoRelay : public rt::Component {
   void configure(rt::Node& node) override {
     node_ = &node;
     factor_ = node.params().get_int("multiply", 3, -1000, 1000);
-    publisher_ = node.create_publisher<Ping>(node.params().get_string("output", "demo/relayed"), rt::Qos::state());
+    // Hold inputs until the output has a subscriber, so a test pipeline loses nothing while
+    // discovery completes (volatile topics do not replay).
+    hold_until_subscribed_ = node.params().get_bool("hold_until_subscribed", false);
+    publisher_ = node.create_publisher<Ping>(node.params().get_string("output", "demo/relayed"), rt::Qos::events());
     subscription_ = node.create_subscription<Ping>(node.params().get_string("input", "demo/numbers"),
-                                                   rt::Qos::state(), [this](const rt::MessagePtr<Ping>& in) {
-                                                     rt::ScopedTimer t(node_->timing("relay"));
-                                                     auto out = rt::make_message<Ping>();
-                                                     out->sequence_number =
-                                                         in->sequence_number * static_cast<uint64_t>(factor_);
-                                                     out->send_time_ns = in->send_time_ns;
-                                                     rt::assign_sequence(out->payload, in->payload._buffer,
-                                                                         in->payload._length);
-                                                     publisher_->publish(out);
-                                                   });
+                                                   rt::Qos::events(),
+                                                   [this](const rt::MessagePtr<Ping>& in) { relay(in); });
+    if (hold_until_subscribed_) node.create_timer(0.05, [this] { flush(); });
   }
 
  private:
+  void relay(const rt::MessagePtr<Ping>& in) {
+    rt::ScopedTimer t(node_->timing("relay"));
+    auto out = rt::make_message<Ping>();
+    out->sequence_number = in->sequence_number * static_cast<uint64_t>(factor_);
+    out->send_time_ns = in->send_time_ns;
+    rt::assign_sequence(out->payload, in->payload._buffer, in->payload._length);
+    held_.push_back(out);
+    flush();
+  }
+  void flush() {
+    if (hold_until_subscribed_ && publisher_->remote_subscribers() + publisher_->local_subscribers() == 0) return;
+    for (const auto& m : held_) publisher_->publish(m);
+    held_.clear();
+  }
   rt::Node* node_ = nullptr;
   long factor_ = 3;
+  bool hold_until_subscribed_ = false;
+  std::vector<rt::MessagePtr<Ping>> held_;
   std::shared_ptr<rt::Publisher<Ping>> publisher_;
   std::shared_ptr<rt::Subscription<Ping>> subscription_;
 };
@@ -82,7 +94,7 @@ class DemoSink : public rt::Component {
     output_ = node.params().get_string("output_file", "");
     expect_ = static_cast<uint64_t>(node.params().get_int("expect", 0, 0));
     subscription_ = node.create_subscription<Ping>(
-        node.params().get_string("input", "demo/relayed"), rt::Qos::state(), [this](const rt::MessagePtr<Ping>& m) {
+        node.params().get_string("input", "demo/relayed"), rt::Qos::events(), [this](const rt::MessagePtr<Ping>& m) {
           received_.push_back(m->sequence_number);
           const double latency_ms = static_cast<double>(rt::Clock::monotonic_ns() - m->send_time_ns) * 1e-6;
           node_->timing("latency").record(latency_ms);
@@ -107,9 +119,28 @@ class DemoSink : public rt::Component {
   std::shared_ptr<rt::Subscription<Ping>> subscription_;
 };
 
+// Publishes PoseStamped on a configurable topic: a deliberately wrong-typed peer in tests.
+class DemoPoseSource : public rt::Component {
+ public:
+  void configure(rt::Node& node) override {
+    publisher_ = node.create_publisher<geometry_msgs_msg_dds__PoseStamped_>(
+        node.params().get_string("topic", "demo/pose"), rt::Qos::state());
+    node.create_timer(1.0 / node.params().get_double("rate_hz", 10.0, 0.1, 1000.0), [this] {
+      auto m = rt::make_message<geometry_msgs_msg_dds__PoseStamped_>();
+      rt::set_string(m->header.frame_id, "map");
+      m->pose.orientation.w = 1.0;
+      publisher_->publish(m);
+    });
+  }
+
+ private:
+  std::shared_ptr<rt::Publisher<geometry_msgs_msg_dds__PoseStamped_>> publisher_;
+};
+
 }  // namespace
 }  // namespace kestrel::demo
 
 KESTREL_REGISTER_COMPONENT(kestrel::demo::DemoSource, "demo_source", "publishes numbered Ping messages at a rate");
 KESTREL_REGISTER_COMPONENT(kestrel::demo::DemoRelay, "demo_relay", "multiplies Ping sequence numbers and republishes");
 KESTREL_REGISTER_COMPONENT(kestrel::demo::DemoSink, "demo_sink", "records received Pings, writes them on shutdown");
+KESTREL_REGISTER_COMPONENT(kestrel::demo::DemoPoseSource, "demo_pose_source", "publishes identity PoseStamped at a rate");

@@ -1,0 +1,15 @@
+# Integration tests: real kestrel processes talking DDS on loopback, each test on its own
+# domain id (kestrel_test assigns it).
+if(NOT TARGET kestrel_rt)
+  return()
+endif()
+kestrel_test(integration_runtime_test
+  SOURCES runtime_integration_test.cpp process_util.cpp
+  DEPS kestrel_common
+  TIMEOUT 240)
+add_dependencies(integration_runtime_test kestrel kestrel_c_listener)
+
+# A ground-station-style subscriber written in plain C against the generated IDL code only:
+# no Kestrel runtime, no C++. It proves a ground station needs nothing but idl/.
+add_executable(kestrel_c_listener c_listener.c)
+target_link_libraries(kestrel_c_listener PRIVATE kestrel_msgs CycloneDDS::ddsc)

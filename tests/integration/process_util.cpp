@@ -1,0 +1,115 @@
+#include "process_util.h"
+
+#include <dirent.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+namespace kestrel::test {
+
+std::string kestrel_bin() {
+  const char* p = std::getenv("KESTREL_BIN");
+  if (!p) throw std::runtime_error("KESTREL_BIN not set (run through ctest)");
+  return p;
+}
+
+std::string bin_dir() {
+  const std::string b = kestrel_bin();
+  return b.substr(0, b.rfind('/'));
+}
+
+Child spawn(const std::vector<std::string>& argv, const std::string& log_path) {
+  Child c;
+  c.log_path = log_path;
+  c.pid = fork();
+  if (c.pid < 0) throw std::runtime_error("fork failed");
+  if (c.pid == 0) {
+    const int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    dup2(fd, 1);
+    dup2(fd, 2);
+    setpgid(0, 0);  // its own process group: signals in the test reach only what we aim at
+    std::vector<char*> args;
+    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    execv(args[0], args.data());
+    _exit(127);
+  }
+  return c;
+}
+
+int wait_exit(Child& child, double timeout_s) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  for (;;) {
+    int status = 0;
+    const pid_t r = waitpid(child.pid, &status, WNOHANG);
+    if (r == child.pid) {
+      child.pid = -1;
+      if (WIFEXITED(status)) return WEXITSTATUS(status);
+      if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
+      return -2;
+    }
+    if (std::chrono::steady_clock::now() > end) return -1;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+}
+
+int run(const std::vector<std::string>& argv, std::string* output, double timeout_s) {
+  char tmpl[] = "/tmp/kestrel-run-XXXXXX";
+  const int fd = mkstemp(tmpl);
+  close(fd);
+  Child c = spawn(argv, tmpl);
+  int code = wait_exit(c, timeout_s);
+  if (code == -1) {
+    kill(c.pid, SIGKILL);
+    wait_exit(c, 5);
+  }
+  if (output) *output = read_file(tmpl);
+  unlink(tmpl);
+  return code;
+}
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void write_file(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+
+bool eventually(const std::function<bool()>& pred, double timeout_s) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  while (!pred()) {
+    if (std::chrono::steady_clock::now() > end) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return true;
+}
+
+std::vector<pid_t> find_processes(const std::vector<std::string>& needles) {
+  std::vector<pid_t> out;
+  DIR* d = opendir("/proc");
+  if (!d) return out;
+  while (dirent* e = readdir(d)) {
+    const pid_t pid = static_cast<pid_t>(std::atoi(e->d_name));
+    if (pid <= 0) continue;
+    std::string cmd = read_file("/proc/" + std::string(e->d_name) + "/cmdline");
+    for (char& ch : cmd)
+      if (ch == '\0') ch = ' ';
+    bool all = true;
+    for (const auto& n : needles) all = all && cmd.find(n) != std::string::npos;
+    if (all) out.push_back(pid);
+  }
+  closedir(d);
+  return out;
+}
+
+}  // namespace kestrel::test
