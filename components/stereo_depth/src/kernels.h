@@ -1,0 +1,76 @@
+// Inner loops of the matchers (internal). Every kernel has a portable scalar version and,
+// where compiled in, an SSE2 (x86-64 baseline) or NEON version and optional AVX2 version
+// (runtime dispatch). All versions produce bit-identical results; tests check that.
+//
+// Layout conventions: a cost row holds W pixels x D disparities with d fastest
+// (cost[x * D + k] is the cost of disparity min_d + k at column x). Right-image rows are
+// passed reversed and padded ("rrev"): rrev[j] = right[W - 1 - j] for j < W, 0 after, so
+// that right[x - min_d - k] = rrev[W - 1 - x + min_d + k] is contiguous in k.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace kestrel::stereo::detail {
+
+enum class Isa { kScalar, kSse2, kNeon, kAvx2 };
+Isa choose_isa(bool force_scalar);
+std::string isa_name(Isa isa);
+
+/// colsum[x*D+k] (+|-)= |left[x] - right[x - min_d - k]| for x in [0, W).
+void accumulate_absdiff(const uint8_t* left, const uint8_t* rrev, int W, int D, int min_d, bool subtract,
+                        uint16_t* colsum, Isa isa);
+/// Same with squared differences into 32-bit sums.
+void accumulate_sqdiff(const uint8_t* left, const uint8_t* rrev, int W, int D, int min_d, bool subtract,
+                       int32_t* colsum, Isa isa);
+/// out[x*D+k] = sum of colsum[(x-r..x+r)*D+k] for x in [r, W-r); other columns untouched.
+void box_filter_row(const uint16_t* colsum, int W, int D, int r, uint16_t* out, Isa isa);
+void box_filter_row(const int32_t* colsum, int W, int D, int r, int32_t* out, Isa isa);
+
+/// Winner-take-all for one row (see RowSelector in matcher_internal.h for the semantics).
+struct SelectParams {
+  int W = 0, D = 0, min_d = 0;
+  int margin = 0;           ///< candidate k valid iff x - margin - min_d - k >= 0
+  int x_begin = 0, x_end = 0;
+  int uniqueness = 0;       ///< percent
+  bool subpixel = true;
+  bool lr_check = true;
+  int lr_max_diff = 1;
+};
+/// Writes out[x] for x in [0, W) (NaN outside [x_begin, x_end) and for rejected pixels).
+/// `scratch` is reused between calls.
+struct SelectScratch {
+  std::vector<uint16_t> rcost16;
+  std::vector<int16_t> rdisp;
+  std::vector<int32_t> rcost32;
+  std::vector<float> rcostf;
+  std::vector<int16_t> best;  ///< integer disparity per column, -1 = invalid
+};
+void select_row(const uint16_t* cost, const SelectParams& p, float* out, SelectScratch* s, Isa isa);
+void select_row(const int32_t* cost, const SelectParams& p, float* out, SelectScratch* s, Isa isa);
+void select_row(const float* cost, const SelectParams& p, float* out, SelectScratch* s, Isa isa);
+
+/// Centre-symmetric census over 9x7 (31 comparisons of pixel pairs mirrored through the
+/// centre), as 4 byte planes: plane p holds bits 8p..8p+7 of each pixel, row-major W*H.
+void census_cs9x7(const uint8_t* img, int W, int H, int stride, uint8_t* planes[4], Isa isa);
+/// cost[x*D+k] = popcount(census_l(x) ^ census_r(x - min_d - k)) (0..31); rrev_planes are the
+/// right row planes reversed and padded as described above.
+void census_cost_row(const uint8_t* const lplanes[4], const uint8_t* const rrev_planes[4], int W, int D,
+                     int min_d, uint8_t* cost, Isa isa);
+/// Birchfield-Tomasi sampling-insensitive dissimilarity, clipped at 63. lmin/lmax are the
+/// min/max of each left pixel and its half-pixel interpolations, the r* arrays the same for
+/// the reversed right row.
+void bt_cost_row(const uint8_t* left, const uint8_t* lmin, const uint8_t* lmax, const uint8_t* rrev,
+                 const uint8_t* rrev_min, const uint8_t* rrev_max, int W, int D, int min_d, uint8_t* cost,
+                 Isa isa);
+
+/// One SGM path step for one pixel: lr[k] = c[k] + min(lp[k], lp[k-1] + P1, lp[k+1] + P1,
+/// min_lp + P2) - min_lp, 8-bit. lp and lr point at data with one readable pad byte before
+/// and after holding 255. If sum != nullptr, sum[k] += lr[k] (sum[k] = lr[k] when sum_init).
+/// If out8 != nullptr, lr is also copied there (unpadded). Returns min_k lr[k].
+uint8_t sgm_path_step(const uint8_t* c, const uint8_t* lp, uint8_t min_lp, uint8_t* lr, int D, int P1, int P2,
+                      uint16_t* sum, bool sum_init, uint8_t* out8, Isa isa);
+/// sum[k] += a[k] for k < n.
+void add_u8_to_u16(const uint8_t* a, uint16_t* sum, size_t n, Isa isa);
+}  // namespace kestrel::stereo::detail
