@@ -1,0 +1,151 @@
+// Stereo visual odometry (libviso2-style): features in the four images of two consecutive
+// rectified stereo pairs, circular matching (L_{t-1} -> L_t -> R_t -> R_{t-1} -> L_{t-1}),
+// triangulation at t-1, RANSAC + Gauss-Newton on the stereo reprojection error
+// (motion_estimator.h), a constant-acceleration Kalman filter on the velocity that also
+// provides the motion prior, tracking-loss detection with reset, and keyframe selection.
+//
+// Frames (REP-103/105):
+//  - camera = rectified left camera optical frame (z forward, x right, y down);
+//  - base   = base_link (x forward, y left, z up);
+//  - odom   = the base pose at the first frame (T_odom_base(t0) = initial_pose).
+//  T_base_camera is configurable; the default puts the camera at the base origin with the
+//  optical axes mapped to body axes (z_opt = x_base, x_opt = -y_base, y_opt = -z_base).
+//
+// Usage (the DDS adapter calls only this):
+//   StereoOdometry vo(calib, options);
+//   OdometryResult r = vo.process(t, left_rect, right_rect);
+//   publish r.T_odom_base, r.twist, r.pose_covariance, r.twist_covariance; on
+//   r.is_keyframe hand vo.last_keyframe() to SLAM.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "kestrel/common/stereo_calibration.h"
+#include "kestrel/features/features.h"
+#include "kestrel/features/matching.h"
+#include "kestrel/stereo_odometry/kalman.h"
+#include "kestrel/stereo_odometry/motion_estimator.h"
+
+namespace kestrel::stereo_odometry {
+
+using Matrix6d = Eigen::Matrix<double, 6, 6>;
+using Vector6d = Eigen::Matrix<double, 6, 1>;
+
+/// Default T_base_camera: optical axes mapped to body axes, zero translation.
+Eigen::Isometry3d default_T_base_camera();
+
+struct StereoOdometryOptions {
+  features::FeatureOptions features = default_features();
+  features::StereoMatchOptions stereo;   ///< ratio 0.6 / mutual; |dy| <= 1.5 px
+  features::MatchOptions temporal;       ///< ratio 0.6 / mutual for L_{t-1} -> L_t
+  double search_radius_px = 80;          ///< window around the motion-prior prediction
+  double circle_radius_px = 6;           ///< R_t -> R_{t-1} must land on the partner within this
+  double circle_ratio = 0.9;             ///< ratio test of the circular R_t -> R_{t-1} match
+  double min_depth_m = 0.2, max_depth_m = 40;  ///< triangulated points outside are dropped
+  MotionEstimatorOptions estimator;
+  KalmanOptions kalman;
+  int min_inliers = 15;                  ///< fewer -> status lost
+  double max_speed_mps = 15;             ///< a larger implied speed is treated as a failure
+  // Keyframes: a new keyframe when any threshold is exceeded since the last one.
+  double keyframe_translation_m = 0.25;
+  double keyframe_rotation_rad = 0.26;   ///< ~15 deg
+  double keyframe_min_overlap = 0.5;     ///< fraction of the keyframe's tracks still inliers
+  Eigen::Isometry3d T_base_camera = default_T_base_camera();
+  Eigen::Isometry3d initial_pose = Eigen::Isometry3d::Identity();  ///< T_odom_base at t0
+
+  static features::FeatureOptions default_features();
+  /// Throws std::invalid_argument naming the first invalid field.
+  void validate() const;
+};
+
+enum class TrackingStatus { kOk, kReset, kLost };
+const char* to_string(TrackingStatus s);
+
+struct OdometryTimings {
+  double detect_ms = 0, describe_ms = 0, match_ms = 0, estimate_ms = 0, total_ms = 0;
+};
+
+struct OdometryResult {
+  double t = 0;  ///< seconds
+  /// Pose of base_link in odom. On kLost it stays at the last good pose.
+  Eigen::Isometry3d T_odom_base = Eigen::Isometry3d::Identity();
+  /// Filtered body velocity in base_link: (vx, vy, vz) m/s, (wx, wy, wz) rad/s.
+  Vector6d twist = Vector6d::Zero();
+  /// REP-103 order (x, y, z, rotX, rotY, rotZ). pose_covariance: accumulated, expressed in
+  /// odom (as nav_msgs/Odometry pose); twist_covariance: base_link; delta_covariance: the
+  /// frame-to-frame motion (right perturbation in the current base frame) from the
+  /// Gauss-Newton normal matrix.
+  Matrix6d pose_covariance = Matrix6d::Zero();
+  Matrix6d twist_covariance = Matrix6d::Identity();
+  Matrix6d delta_covariance = Matrix6d::Zero();
+  /// Motion since the previous processed frame: pose of the current base in the previous base.
+  Eigen::Isometry3d T_prev_cur = Eigen::Isometry3d::Identity();
+  TrackingStatus status = TrackingStatus::kOk;
+  std::string status_reason;   ///< why lost/reset (empty when ok)
+  bool is_keyframe = false;
+  int features_left = 0, features_right = 0, stereo_matches = 0, temporal_matches = 0;
+  int inliers = 0;
+  double rms_px = 0;
+  OdometryTimings timings;
+};
+
+/// What SLAM needs from a keyframe: left-image features with descriptors and their 3D
+/// points in the keyframe's camera frame, plus the pose.
+struct Keyframe {
+  int64_t id = -1;
+  double t = 0;
+  Eigen::Isometry3d T_odom_base = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d T_base_camera = Eigen::Isometry3d::Identity();
+  std::vector<cv::KeyPoint> keypoints;      ///< left image, pixels
+  cv::Mat descriptors;                      ///< one row per keypoint (see FeatureSet::binary)
+  bool binary = false;
+  std::vector<Eigen::Vector3d> points_camera;  ///< metres, camera optical frame
+  std::vector<int64_t> track_ids;           ///< stable ids of the features across frames
+};
+
+class StereoOdometry {
+ public:
+  /// `calibration` must describe the rectified pair (fx, fy, cx, cy, baseline).
+  StereoOdometry(const StereoCalibration& calibration, StereoOdometryOptions options = {});
+  ~StereoOdometry();
+
+  /// Processes one rectified stereo pair (CV_8UC1 or CV_8UC3, equal sizes matching the
+  /// calibration). Throws kestrel::InputError for empty/mismatched images, NaN or
+  /// non-increasing time.
+  OdometryResult process(double t, const cv::Mat& left_rectified, const cv::Mat& right_rectified);
+
+  /// The most recent keyframe (valid after the first process()).
+  const Keyframe& last_keyframe() const { return keyframe_; }
+  const StereoOdometryOptions& options() const { return options_; }
+  const StereoCamera& camera() const { return camera_; }
+  /// Forgets the reference frame and the filter; the pose is kept.
+  void reset();
+
+ private:
+  struct Frame;
+  StereoCamera camera_;
+  StereoCalibration calibration_;
+  StereoOdometryOptions options_;
+  features::FeatureExtractor extractor_;
+  MotionEstimator estimator_;
+  ConstantAccelerationKalman kalman_;
+  std::unique_ptr<Frame> previous_;
+  Keyframe keyframe_;
+  Eigen::Isometry3d T_odom_base_;
+  Matrix6d pose_cov_body_ = Matrix6d::Zero();
+  double last_t_ = 0;
+  bool have_time_ = false;
+  bool lost_ = false;
+  int64_t next_track_id_ = 0;
+  int64_t next_keyframe_id_ = 0;
+  int consecutive_lost_ = 0;
+};
+
+}  // namespace kestrel::stereo_odometry

@@ -1,0 +1,249 @@
+// CLI: `kestrel odometry run` (VO over a dataset -> TUM + stats) and `kestrel bench odometry`.
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "kestrel/common/cli.h"
+#include "kestrel/common/error.h"
+#include "kestrel/common/progress.h"
+#include "kestrel/common/trajectory_io.h"
+#include "kestrel/features/stereo_sequence.h"
+#include "kestrel/stereo_odometry/stereo_odometry.h"
+#include "kestrel/stereo_odometry/trajectory_metrics.h"
+
+namespace kf = kestrel::features;
+namespace vo = kestrel::stereo_odometry;
+
+namespace {
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+double thread_cpu_ms() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return double(t.tv_sec) * 1e3 + double(t.tv_nsec) * 1e-6;
+}
+
+vo::StereoOdometryOptions options_from_args(kestrel::cli::Args& args) {
+  vo::StereoOdometryOptions o;
+  o.features.method = args.get("features", o.features.method);
+  o.features.max_features = int(args.get_int("max-features", o.features.max_features));
+  o.min_inliers = int(args.get_int("min-inliers", o.min_inliers));
+  try {
+    o.validate();
+    kf::FeatureExtractor probe(o.features);
+  } catch (const std::invalid_argument& e) {
+    throw kestrel::cli::UsageError(e.what());
+  }
+  return o;
+}
+
+int run_odometry(const std::vector<std::string>& argv) {
+  kestrel::cli::Args args(argv, {"json", "camera-base"});
+  const std::string dataset = args.require("dataset");
+  const std::string format = args.get("format", "");
+  const std::string out = args.require("out");
+  const std::string stats_path = args.get("stats", "");
+  const std::string gt_path = args.get("groundtruth", "");
+  const long frames_wanted = args.get_int("frames", 0);
+  const bool json = args.flag("json");
+  const bool camera_base = args.flag("camera-base");
+  vo::StereoOdometryOptions options = options_from_args(args);
+  args.reject_unknown();
+  if (format != "" && format != "euroc" && format != "kitti")
+    throw kestrel::cli::UsageError("--format must be euroc or kitti");
+
+  const auto seq = kf::StereoSequence::open(dataset, format);
+  // EuRoC: report the body (IMU) frame the ground truth uses, unless --camera-base.
+  if (seq.format() == "euroc" && !camera_base) options.T_base_camera = seq.T_body_left_camera();
+  vo::StereoOdometry odometry(seq.rectified(), options);
+  const size_t n = frames_wanted > 0 ? std::min(seq.size(), size_t(frames_wanted)) : seq.size();
+
+  kestrel::Trajectory trajectory;
+  std::ofstream stats;
+  if (!stats_path.empty()) {
+    stats.open(stats_path);
+    if (!stats) throw kestrel::InputError(stats_path, "file", "cannot write");
+    stats << "t,status,keyframe,features_left,features_right,stereo_matches,temporal_matches,inliers,rms_px,"
+             "detect_ms,describe_ms,match_ms,estimate_ms,total_ms,x,y,z,vx,vy,vz,wx,wy,wz\n";
+  }
+  int resets = 0, lost = 0, keyframes = 0;
+  std::vector<double> vo_ms;
+  kestrel::Progress progress("odometry", n, json);
+  const auto wall0 = std::chrono::steady_clock::now();
+  for (size_t i = 0; i < n; ++i) {
+    const auto f = seq.frame(i);
+    const vo::OdometryResult r = odometry.process(f.t, f.left, f.right);
+    vo_ms.push_back(r.timings.total_ms);
+    resets += r.status == vo::TrackingStatus::kReset;
+    lost += r.status == vo::TrackingStatus::kLost;
+    keyframes += r.is_keyframe;
+    trajectory.push_back({f.t, r.T_odom_base});
+    if (stats) {
+      const auto p = r.T_odom_base.translation();
+      char buf[512];
+      std::snprintf(buf, sizeof buf,
+                    "%.9f,%s,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f\n",
+                    f.t, vo::to_string(r.status), int(r.is_keyframe), r.features_left, r.features_right,
+                    r.stereo_matches, r.temporal_matches, r.inliers, r.rms_px, r.timings.detect_ms,
+                    r.timings.describe_ms, r.timings.match_ms, r.timings.estimate_ms, r.timings.total_ms, p.x(), p.y(),
+                    p.z(), r.twist[0], r.twist[1], r.twist[2], r.twist[3], r.twist[4], r.twist[5]);
+      stats << buf;
+    }
+    if (!json && r.status != vo::TrackingStatus::kOk)
+      std::cerr << "frame " << i << " t=" << f.t << ": " << vo::to_string(r.status) << " - " << r.status_reason << "\n";
+    progress.update(i + 1);
+  }
+  progress.finish();
+  const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  kestrel::write_trajectory(out, trajectory, kestrel::TrajectoryFormat::kTum);
+
+  nlohmann::json j{{"dataset", dataset},
+                   {"format", seq.format()},
+                   {"features", options.features.method},
+                   {"frames", n},
+                   {"lost", lost},
+                   {"resets", resets},
+                   {"keyframes", keyframes},
+                   {"vo_ms_median", median(vo_ms)},
+                   {"wall_s_including_io_and_rectification", wall_s},
+                   {"out", out}};
+  const auto& last = trajectory.back().T_world_body.translation();
+  const auto& first_p = trajectory.front().T_world_body.translation();
+  j["end_to_start_m"] = (last - first_p).norm();
+  if (!gt_path.empty()) {
+    const auto gt = kestrel::read_trajectory(gt_path, kestrel::TrajectoryFormat::kTum);
+    const auto ate = vo::absolute_trajectory_error(trajectory, gt);
+    j["ate"] = {{"pairs", ate.pairs},
+                {"rmse_m", ate.rmse_m},
+                {"max_m", ate.max_m},
+                {"max_excursion_m", ate.max_excursion_m},
+                {"estimate_travel_m", ate.estimate_travel_m},
+                {"groundtruth_travel_m", ate.groundtruth_travel_m}};
+  }
+  if (json) {
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << "frames " << n << ", lost " << lost << ", resets " << resets << ", keyframes " << keyframes
+              << ", VO median " << median(vo_ms) << " ms/frame, end-to-start " << j["end_to_start_m"].get<double>()
+              << " m\n";
+    if (j.contains("ate"))
+      std::cout << "ATE (SE3-aligned) rmse " << j["ate"]["rmse_m"].get<double>() << " m over "
+                << j["ate"]["pairs"].get<size_t>() << " poses; max excursion "
+                << j["ate"]["max_excursion_m"].get<double>() << " m\n";
+    std::cout << "wrote " << out << (stats_path.empty() ? "" : " and " + stats_path) << "\n";
+  }
+  return lost > 0 && size_t(lost) == n - 1 ? kestrel::cli::kFailure : kestrel::cli::kOk;
+}
+
+int run_bench(const std::vector<std::string>& argv) {
+  kestrel::cli::Args args(argv, {"json"});
+  const std::string dataset = args.get("dataset", "../shared/data/euroc-V1_01-micro");
+  const long frames_wanted = args.get_int("frames", 60);
+  const long repeats = args.get_int("repeats", 3);
+  const std::string methods = args.get("methods", "usurf,surf,orb");
+  const bool json = args.flag("json");
+  args.reject_unknown();
+  if (repeats < 1 || frames_wanted < 3) throw kestrel::cli::UsageError("--repeats >= 1 and --frames >= 3");
+
+  // Rectified real frames, centre-cropped to 640x480 (the principal point moves with the crop).
+  const auto seq = kf::StereoSequence::open(dataset, "");
+  kestrel::StereoCalibration calib = seq.rectified();
+  const int W = 640, H = 480;
+  if (calib.width < W || calib.height < H) throw kestrel::InputError(dataset, "size", "frames smaller than 640x480");
+  const int x0 = (calib.width - W) / 2, y0 = (calib.height - H) / 2;
+  calib.cx -= x0;
+  calib.cy -= y0;
+  calib.width = W;
+  calib.height = H;
+  const size_t n = std::min(seq.size(), size_t(frames_wanted));
+  std::vector<kf::StereoFrame> frames;
+  for (size_t i = 0; i < n; ++i) {
+    auto f = seq.frame(i);
+    f.left = f.left(cv::Rect(x0, y0, W, H)).clone();
+    f.right = f.right(cv::Rect(x0, y0, W, H)).clone();
+    frames.push_back(std::move(f));
+  }
+
+  const double baseline_fps = 25.0;  // libviso2 (StereoScan, Geiger et al. 2011), VO incl. matching
+  nlohmann::json rows = nlohmann::json::array();
+  std::ostringstream table;
+  table << "VO at 640x480 on " << n << " real rectified EuRoC frames x " << repeats
+        << " repeats, one thread, no disparity; medians per frame\n\n"
+        << "| features | wall ms/frame | CPU ms/frame | fps (wall) | fps (CPU) | vs libviso2 25 fps (wall) | "
+           "detect | describe | match | estimate | inliers |\n"
+        << "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+  std::stringstream ms(methods);
+  std::string method;
+  while (std::getline(ms, method, ',')) {
+    vo::StereoOdometryOptions o;
+    o.features.method = method;
+    std::vector<double> wall, cpu, det, des, mat, est, inl;
+    for (long rep = 0; rep < repeats; ++rep) {
+      vo::StereoOdometry odometry(calib, o);
+      for (size_t i = 0; i < n; ++i) {
+        const double c0 = thread_cpu_ms();
+        const auto r = odometry.process(frames[i].t, frames[i].left, frames[i].right);
+        const double c = thread_cpu_ms() - c0;
+        if (i == 0) continue;  // the first frame has no motion estimation
+        wall.push_back(r.timings.total_ms);
+        cpu.push_back(c);
+        det.push_back(r.timings.detect_ms);
+        des.push_back(r.timings.describe_ms);
+        mat.push_back(r.timings.match_ms);
+        est.push_back(r.timings.estimate_ms);
+        inl.push_back(r.inliers);
+      }
+    }
+    const double w = median(wall), c = median(cpu);
+    char buf[512];
+    std::snprintf(buf, sizeof buf, "| %s | %.2f | %.2f | %.1f | %.1f | %.2fx | %.2f | %.2f | %.2f | %.2f | %.0f |\n",
+                  method.c_str(), w, c, 1000 / w, 1000 / c, (1000 / w) / baseline_fps, median(det), median(des),
+                  median(mat), median(est), median(inl));
+    table << buf;
+    rows.push_back({{"features", method}, {"wall_ms", w}, {"cpu_ms", c}, {"fps_wall", 1000 / w},
+                    {"fps_cpu", 1000 / c}, {"speedup_vs_libviso2_wall", (1000 / w) / baseline_fps},
+                    {"detect_ms", median(det)}, {"describe_ms", median(des)}, {"match_ms", median(mat)},
+                    {"estimate_ms", median(est)}, {"inliers", median(inl)}, {"target_60fps_wall", 1000 / w >= 60},
+                    {"target_60fps_cpu", 1000 / c >= 60}});
+  }
+  if (json) {
+    std::cout << nlohmann::json{{"area", "odometry"}, {"image_size", {W, H}}, {"frames", n}, {"repeats", repeats},
+                                {"baseline", "libviso2 25 fps"}, {"results", rows}}
+                     .dump(2)
+              << "\n";
+  } else {
+    std::cout << table.str();
+  }
+  return kestrel::cli::kOk;
+}
+
+}  // namespace
+
+KESTREL_REGISTER_COMMAND(
+    "odometry run", "Run stereo visual odometry over a dataset (EuRoC/KITTI layout)",
+    "kestrel odometry run --dataset DIR [--format euroc|kitti] [--features usurf|surf|orb|...]\n"
+    "                     --out est.tum [--stats stats.csv] [--groundtruth gt.tum] [--frames N]\n"
+    "                     [--max-features N] [--min-inliers N] [--camera-base] [--json]\n"
+    "Raw EuRoC images are rectified from sensor.yaml. Output poses are T_odom_base in TUM format;\n"
+    "for EuRoC base = the EuRoC body (IMU) frame unless --camera-base (default optical->body axes).\n"
+    "--groundtruth adds ATE (SE(3) Umeyama) to the summary. Exit 1 when every frame was lost.",
+    run_odometry);
+
+KESTREL_REGISTER_COMMAND(
+    "bench odometry", "Benchmark VO frames/s at 640x480 against libviso2's 25 fps",
+    "kestrel bench odometry [--dataset DIR] [--frames 60] [--repeats 3] [--methods usurf,surf,orb] [--json]\n"
+    "Runs StereoOdometry on real rectified EuRoC frames cropped to 640x480, one thread, no disparity;\n"
+    "prints median wall and thread-CPU ms/frame, fps and the ratio to libviso2's 25 fps.",
+    run_bench);

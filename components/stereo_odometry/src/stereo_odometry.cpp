@@ -1,0 +1,332 @@
+// StereoOdometry: circular matching, RANSAC/GN motion, Kalman prior, loss/reset, keyframes.
+#include "kestrel/stereo_odometry/stereo_odometry.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+#include <unordered_set>
+
+#include "kestrel/common/error.h"
+
+namespace kestrel::stereo_odometry {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+/// Adjoint of T in the (rho, phi) ordering: Exp(Ad_T e) = T Exp(e) T^-1.
+Matrix6d adjoint(const Eigen::Isometry3d& T) {
+  Matrix6d A = Matrix6d::Zero();
+  const Eigen::Matrix3d R = T.linear();
+  const Eigen::Vector3d t = T.translation();
+  Eigen::Matrix3d tx;
+  tx << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
+  A.topLeftCorner<3, 3>() = R;
+  A.topRightCorner<3, 3>() = tx * R;
+  A.bottomRightCorner<3, 3>() = R;
+  return A;
+}
+
+Eigen::Vector3d rotation_vector(const Eigen::Matrix3d& R) {
+  const Eigen::AngleAxisd aa(R);
+  return aa.angle() * aa.axis();
+}
+
+Eigen::Isometry3d exp_twist(const Vector6d& v, double dt) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  const Eigen::Vector3d w = v.tail<3>() * dt;
+  const double a = w.norm();
+  if (a > 1e-12) T.linear() = Eigen::AngleAxisd(a, w / a).toRotationMatrix();
+  T.translation() = v.head<3>() * dt;
+  return T;
+}
+
+features::FeatureSet select_rows(const features::FeatureSet& s, const std::vector<int>& rows) {
+  features::FeatureSet out;
+  out.binary = s.binary;
+  out.descriptors.create(int(rows.size()), s.descriptors.cols, s.descriptors.type());
+  out.keypoints.reserve(rows.size());
+  for (size_t k = 0; k < rows.size(); ++k) {
+    out.keypoints.push_back(s.keypoints[rows[k]]);
+    s.descriptors.row(rows[k]).copyTo(out.descriptors.row(int(k)));
+  }
+  return out;
+}
+
+cv::Mat to_gray(const cv::Mat& img, const char* which) {
+  if (img.empty()) throw InputError(which, "pixels", "empty image");
+  if (img.type() == CV_8UC1) return img;
+  if (img.type() == CV_8UC3) {
+    cv::Mat g;
+    cv::cvtColor(img, g, cv::COLOR_BGR2GRAY);
+    return g;
+  }
+  throw InputError(which, "type", "expected an 8-bit gray or BGR image");
+}
+
+}  // namespace
+
+Eigen::Isometry3d default_T_base_camera() {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  // Columns: optical x (right) = -y_base, optical y (down) = -z_base, optical z (fwd) = x_base.
+  T.linear() << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  return T;
+}
+
+features::FeatureOptions StereoOdometryOptions::default_features() {
+  features::FeatureOptions f;
+  f.method = "usurf";  // frame-to-frame motion barely rotates the image: upright SURF is enough
+  f.max_features = 800;
+  f.bucketing = {40, 6};
+  return f;
+}
+
+void StereoOdometryOptions::validate() const {
+  auto need = [](bool ok, const char* field) {
+    if (!ok) throw std::invalid_argument(std::string("StereoOdometryOptions.") + field + " is invalid");
+  };
+  need(search_radius_px > 0, "search_radius_px");
+  need(circle_radius_px > 0, "circle_radius_px");
+  need(circle_ratio > 0 && circle_ratio <= 1, "circle_ratio");
+  need(min_depth_m > 0 && max_depth_m > min_depth_m, "min_depth_m/max_depth_m");
+  need(min_inliers >= 3, "min_inliers");
+  need(max_speed_mps > 0, "max_speed_mps");
+  need(keyframe_translation_m > 0, "keyframe_translation_m");
+  need(keyframe_rotation_rad > 0, "keyframe_rotation_rad");
+  need(keyframe_min_overlap >= 0 && keyframe_min_overlap <= 1, "keyframe_min_overlap");
+  need(T_base_camera.matrix().allFinite() && initial_pose.matrix().allFinite(), "T_base_camera/initial_pose");
+}
+
+const char* to_string(TrackingStatus s) {
+  switch (s) {
+    case TrackingStatus::kOk: return "ok";
+    case TrackingStatus::kReset: return "reset";
+    case TrackingStatus::kLost: return "lost";
+  }
+  return "?";
+}
+
+struct StereoOdometry::Frame {
+  double t = 0;
+  features::FeatureSet left, right;  // stereo-matched features, row k of both = one point
+  std::vector<Eigen::Vector3d> points;
+  std::vector<int64_t> track_ids;
+};
+
+StereoOdometry::StereoOdometry(const StereoCalibration& calibration, StereoOdometryOptions options)
+    : calibration_(calibration),
+      options_((options.validate(), options)),
+      extractor_(options_.features),
+      estimator_(options_.estimator),
+      kalman_(options_.kalman),
+      T_odom_base_(options_.initial_pose) {
+  if (!(calibration.fx > 0) || !(calibration.fy > 0) || !(calibration.baseline_m > 0) ||
+      !std::isfinite(calibration.cx) || !std::isfinite(calibration.cy))
+    throw InputError("calibration", "fx/fy/baseline", "rectified calibration needs fx, fy, baseline > 0");
+  camera_ = {calibration.fx, calibration.fy, calibration.cx, calibration.cy, calibration.baseline_m};
+}
+
+StereoOdometry::~StereoOdometry() = default;
+
+void StereoOdometry::reset() {
+  previous_.reset();
+  kalman_.reset();
+}
+
+OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const cv::Mat& right_in) {
+  const auto t_start = Clock::now();
+  if (!std::isfinite(t)) throw InputError("stereo frame", "t", "time is NaN/inf");
+  if (have_time_ && !(t > last_t_))
+    throw InputError("stereo frame", "t", "time must increase (got " + std::to_string(t) + " after " +
+                                              std::to_string(last_t_) + ")");
+  const cv::Mat left = to_gray(left_in, "left image"), right = to_gray(right_in, "right image");
+  if (left.size() != right.size()) throw InputError("right image", "size", "left and right sizes differ");
+  if (left.cols != calibration_.width || left.rows != calibration_.height)
+    throw InputError("left image", "size",
+                     "image is " + std::to_string(left.cols) + "x" + std::to_string(left.rows) +
+                         " but the calibration is " + std::to_string(calibration_.width) + "x" +
+                         std::to_string(calibration_.height));
+  const double dt = have_time_ ? t - last_t_ : 0.0;
+
+  OdometryResult r;
+  r.t = t;
+  // ---- features in both images
+  auto frame = std::make_unique<Frame>();
+  frame->t = t;
+  features::FeatureSet fl = extractor_.process(left);
+  r.timings.detect_ms += extractor_.last_timings().detect_ms;
+  r.timings.describe_ms += extractor_.last_timings().describe_ms;
+  features::FeatureSet fr = extractor_.process(right);
+  r.timings.detect_ms += extractor_.last_timings().detect_ms;
+  r.timings.describe_ms += extractor_.last_timings().describe_ms;
+  r.features_left = int(fl.size());
+  r.features_right = int(fr.size());
+
+  // ---- stereo matching + triangulation
+  auto t0 = Clock::now();
+  features::StereoMatchOptions so = options_.stereo;
+  so.min_disparity = std::max(so.min_disparity, camera_.fx * camera_.baseline / options_.max_depth_m);
+  so.max_disparity = std::min(so.max_disparity, camera_.fx * camera_.baseline / options_.min_depth_m);
+  const auto stereo = features::match_stereo(fl, fr, so);
+  std::vector<int> li, ri;
+  for (const auto& m : stereo) {
+    const cv::Point2f pl = fl.keypoints[m.query].pt, pr = fr.keypoints[m.train].pt;
+    const double d = pl.x - pr.x;
+    const double Z = camera_.fx * camera_.baseline / d;
+    const double v = 0.5 * (pl.y + pr.y);
+    frame->points.emplace_back((pl.x - camera_.cx) * Z / camera_.fx, (v - camera_.cy) * Z / camera_.fy, Z);
+    li.push_back(m.query);
+    ri.push_back(m.train);
+  }
+  frame->left = select_rows(fl, li);
+  frame->right = select_rows(fr, ri);
+  frame->track_ids.assign(frame->points.size(), -1);
+  r.stereo_matches = int(frame->points.size());
+
+  // ---- motion prior from the filter (camera frame)
+  const Eigen::Isometry3d T_cam_base = options_.T_base_camera.inverse();
+  Eigen::Isometry3d prior = Eigen::Isometry3d::Identity();
+  if (kalman_.initialized() && dt > 0) {
+    kalman_.predict(dt);
+    const Eigen::Isometry3d D_pred = exp_twist(kalman_.velocity(), dt);
+    prior = (T_cam_base * D_pred * options_.T_base_camera).inverse();
+  }
+
+  bool motion_ok = false;
+  MotionEstimate est;
+  std::vector<std::pair<int, int>> pairs;  // (prev row, cur row)
+  if (previous_) {
+    // ---- temporal matching L_{t-1} -> L_t around the predicted positions
+    std::vector<cv::Point2f> predicted(previous_->points.size());
+    Eigen::Vector4d uv;
+    for (size_t i = 0; i < predicted.size(); ++i) {
+      if (project_stereo(camera_, prior, previous_->points[i], &uv))
+        predicted[i] = cv::Point2f(float(uv[0]), float(uv[1]));
+      else
+        predicted[i] = cv::Point2f(NAN, NAN);
+    }
+    const double radius = options_.search_radius_px * (lost_ ? 2.0 : 1.0);
+    const auto temporal = features::match_in_window(previous_->left, frame->left, predicted, radius, options_.temporal);
+    // ---- close the circle: R_t must match back to R_{t-1} of the same stereo point
+    std::vector<int> cur_rows;
+    std::vector<cv::Point2f> partner;
+    for (const auto& m : temporal) {
+      cur_rows.push_back(m.train);
+      partner.push_back(previous_->right.keypoints[m.query].pt);
+    }
+    const features::FeatureSet cur_right = select_rows(frame->right, cur_rows);
+    features::MatchOptions co;
+    co.ratio = options_.circle_ratio;
+    co.mutual = false;
+    const auto back = features::match_in_window(cur_right, previous_->right, partner, options_.circle_radius_px, co);
+    std::vector<int> back_of(cur_rows.size(), -1);
+    for (const auto& b : back) back_of[b.query] = b.train;
+    for (size_t k = 0; k < temporal.size(); ++k)
+      if (back_of[k] == temporal[k].query) pairs.emplace_back(temporal[k].query, temporal[k].train);
+    r.temporal_matches = int(pairs.size());
+    r.timings.match_ms = ms_since(t0);
+
+    // ---- motion
+    t0 = Clock::now();
+    std::vector<StereoCorrespondence> corr;
+    corr.reserve(pairs.size());
+    for (const auto& [i, j] : pairs) {
+      const auto& kl = frame->left.keypoints[j].pt;
+      const auto& kr = frame->right.keypoints[j].pt;
+      corr.push_back({previous_->points[i], Eigen::Vector2d(kl.x, kl.y), Eigen::Vector2d(kr.x, kr.y)});
+    }
+    est = estimator_.estimate(camera_, corr, prior);
+    r.timings.estimate_ms = ms_since(t0);
+    r.inliers = est.num_inliers;
+    r.rms_px = est.rms_px;
+    if (!est.success || est.num_inliers < options_.min_inliers) {
+      r.status_reason = "too few inliers (" + std::to_string(est.num_inliers) + " of " +
+                        std::to_string(corr.size()) + " circular matches, need " +
+                        std::to_string(options_.min_inliers) + ")";
+    } else if (dt > 0 && est.T_cur_prev.translation().norm() / dt > options_.max_speed_mps) {
+      r.status_reason = "implausible motion (" + std::to_string(est.T_cur_prev.translation().norm() / dt) + " m/s)";
+    } else {
+      motion_ok = true;
+    }
+  } else {
+    r.timings.match_ms = ms_since(t0);
+  }
+
+  const bool first = !previous_ && !have_time_;
+  if (motion_ok) {
+    // ---- pose, covariance, filter
+    const Eigen::Isometry3d T_prev_cur_cam = est.T_cur_prev.inverse();
+    const Eigen::Isometry3d D = options_.T_base_camera * T_prev_cur_cam * T_cam_base;
+    const Matrix6d Ad_bc = adjoint(options_.T_base_camera);
+    r.delta_covariance = Ad_bc * est.covariance * Ad_bc.transpose();  // sign flip cancels in a covariance
+    const Matrix6d Ad_Dinv = adjoint(D.inverse());
+    pose_cov_body_ = Ad_Dinv * pose_cov_body_ * Ad_Dinv.transpose() + r.delta_covariance;
+    T_odom_base_ = T_odom_base_ * D;
+    r.T_prev_cur = D;
+    Vector6d z;
+    z.head<3>() = D.translation() / dt;
+    z.tail<3>() = rotation_vector(D.linear()) / dt;
+    const Vector6d var = r.delta_covariance.diagonal() / (dt * dt);
+    kalman_.update(z, var.cwiseMax(1e-8));
+    for (size_t k = 0; k < pairs.size(); ++k)
+      if (est.inliers[k]) frame->track_ids[pairs[k].second] = previous_->track_ids[pairs[k].first];
+    r.status = lost_ ? TrackingStatus::kReset : TrackingStatus::kOk;
+    if (lost_) r.status_reason = "tracking re-established; pose continues from the last good pose";
+    lost_ = false;
+    consecutive_lost_ = 0;
+  } else if (!first) {
+    r.status = TrackingStatus::kLost;
+    if (r.status_reason.empty()) r.status_reason = "no reference frame";
+    lost_ = true;
+    if (++consecutive_lost_ >= 3) kalman_.reset();
+  }
+  for (auto& id : frame->track_ids)
+    if (id < 0) id = next_track_id_++;
+
+  // ---- keyframe selection
+  bool keyframe = first || r.status == TrackingStatus::kReset;
+  if (!keyframe && motion_ok) {
+    const Eigen::Isometry3d rel = keyframe_.T_odom_base.inverse() * T_odom_base_;
+    const double rot = Eigen::AngleAxisd(rel.linear()).angle();
+    int kept = 0;
+    if (!keyframe_.track_ids.empty()) {
+      const std::unordered_set<int64_t> ids(keyframe_.track_ids.begin(), keyframe_.track_ids.end());
+      for (size_t k = 0; k < pairs.size(); ++k)
+        if (est.inliers[k] && ids.count(frame->track_ids[pairs[k].second])) ++kept;
+    }
+    const double overlap = keyframe_.track_ids.empty() ? 0.0 : double(kept) / double(keyframe_.track_ids.size());
+    keyframe = rel.translation().norm() > options_.keyframe_translation_m || rot > options_.keyframe_rotation_rad ||
+               overlap < options_.keyframe_min_overlap;
+  }
+  if (keyframe && r.status != TrackingStatus::kLost) {
+    keyframe_.id = next_keyframe_id_++;
+    keyframe_.t = t;
+    keyframe_.T_odom_base = T_odom_base_;
+    keyframe_.T_base_camera = options_.T_base_camera;
+    keyframe_.keypoints = frame->left.keypoints;
+    keyframe_.descriptors = frame->left.descriptors.clone();
+    keyframe_.binary = frame->left.binary;
+    keyframe_.points_camera = frame->points;
+    keyframe_.track_ids = frame->track_ids;
+  }
+  r.is_keyframe = keyframe && r.status != TrackingStatus::kLost;
+
+  r.T_odom_base = T_odom_base_;
+  const Matrix6d Ad_P = adjoint(T_odom_base_);
+  r.pose_covariance = Ad_P * pose_cov_body_ * Ad_P.transpose();
+  r.twist = kalman_.initialized() ? kalman_.velocity() : Vector6d::Zero();
+  r.twist_covariance = Matrix6d::Zero();
+  r.twist_covariance.diagonal() = kalman_.velocity_variance();
+
+  previous_ = std::move(frame);
+  last_t_ = t;
+  have_time_ = true;
+  r.timings.total_ms = ms_since(t_start);
+  return r;
+}
+
+}  // namespace kestrel::stereo_odometry

@@ -1,0 +1,201 @@
+// StereoOdometry end to end: rendered stereo sequence with known motion (textured plane from
+// a real photo), tracking loss -> reset, frames, bad input, and the real EuRoC excerpt
+// (stationary camera: no reset, small drift, ATE against ground truth).
+#include <gtest/gtest.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <filesystem>
+
+#include "kestrel/common/error.h"
+#include "kestrel/common/trajectory_io.h"
+#include "kestrel/features/stereo_sequence.h"
+#include "kestrel/stereo_odometry/stereo_odometry.h"
+#include "kestrel/stereo_odometry/trajectory_metrics.h"
+
+namespace so = kestrel::stereo_odometry;
+namespace kf = kestrel::features;
+
+namespace {
+const std::string kData = "../shared/data/";
+
+/// Renders a fronto-parallel textured plane at depth 4 m (world = first left camera frame)
+/// seen by a rectified stereo pair whose left camera sits at `c` (optical frame, no rotation).
+struct PlaneWorld {
+  cv::Mat texture;
+  kestrel::StereoCalibration calib;
+  double depth = 4.0, metres_per_texel = 0.006;
+  PlaneWorld() {
+    texture = cv::imread(kData + "opencv-aloe/aloeL.jpg", cv::IMREAD_GRAYSCALE);
+    if (!texture.empty()) cv::GaussianBlur(texture, texture, cv::Size(0, 0), 1.0);
+    calib.width = 640;
+    calib.height = 480;
+    calib.fx = calib.fy = 450;
+    calib.cx = 319.5;
+    calib.cy = 239.5;
+    calib.baseline_m = 0.12;
+    calib.fill_rectified_projections();
+  }
+  cv::Mat render(const Eigen::Vector3d& c) const {
+    const double z = depth - c.z();
+    const double s = calib.fx * metres_per_texel / z;
+    const double a0 = texture.cols / 2.0, b0 = texture.rows / 2.0;
+    const cv::Matx23d M(s, 0, calib.cx - calib.fx * (a0 * metres_per_texel + c.x()) / z, 0, s,
+                        calib.cy - calib.fy * (b0 * metres_per_texel + c.y()) / z);
+    cv::Mat out;
+    cv::warpAffine(texture, out, M, cv::Size(calib.width, calib.height), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+    return out;
+  }
+  std::pair<cv::Mat, cv::Mat> pair(const Eigen::Vector3d& c) const {
+    return {render(c), render(c + Eigen::Vector3d(calib.baseline_m, 0, 0))};
+  }
+};
+
+const Eigen::Vector3d kStep(0.02, -0.01, 0.05);  // per frame, optical frame: right, up, forward
+}  // namespace
+
+TEST(StereoOdometry, DefaultCameraToBaseMapsOpticalAxesToBodyAxes) {
+  const Eigen::Isometry3d T = so::default_T_base_camera();
+  EXPECT_TRUE((T.linear() * Eigen::Vector3d::UnitZ()).isApprox(Eigen::Vector3d::UnitX()));   // forward
+  EXPECT_TRUE((T.linear() * Eigen::Vector3d::UnitX()).isApprox(-Eigen::Vector3d::UnitY()));  // right
+  EXPECT_TRUE((T.linear() * Eigen::Vector3d::UnitY()).isApprox(-Eigen::Vector3d::UnitZ()));  // down
+  EXPECT_NEAR(T.linear().determinant(), 1.0, 1e-12);
+}
+
+TEST(StereoOdometry, RecoversKnownMotionOnRenderedSequence) {
+  PlaneWorld world;
+  if (world.texture.empty()) GTEST_SKIP() << "opencv-aloe missing";
+  so::StereoOdometry vo(world.calib);
+  const int frames = 20;
+  so::OdometryResult r;
+  int keyframes = 0;
+  for (int k = 0; k < frames; ++k) {
+    const auto [l, rr] = world.pair(kStep * k);
+    r = vo.process(0.05 * k, l, rr);
+    EXPECT_NE(r.status, so::TrackingStatus::kLost) << "frame " << k << ": " << r.status_reason;
+    if (k > 0) {
+      EXPECT_GT(r.inliers, 50) << k;
+    }
+    keyframes += r.is_keyframe;
+  }
+  // Optical (x right, y down, z fwd) step -> base (x fwd, y left, z up).
+  const Eigen::Vector3d expected = (frames - 1) * Eigen::Vector3d(kStep.z(), -kStep.x(), -kStep.y());
+  const Eigen::Vector3d got = r.T_odom_base.translation();
+  std::printf("rendered: expected (%.3f %.3f %.3f) got (%.3f %.3f %.3f), error %.4f m over %.3f m, %d keyframes\n",
+              expected.x(), expected.y(), expected.z(), got.x(), got.y(), got.z(), (got - expected).norm(),
+              expected.norm(), keyframes);
+  EXPECT_LT((got - expected).norm(), 0.03 * expected.norm());
+  EXPECT_LT(Eigen::AngleAxisd(r.T_odom_base.linear()).angle(), 0.5 * M_PI / 180);
+  // Twist from the Kalman filter: ~ step / 0.05 s in base_link.
+  EXPECT_NEAR(r.twist[0], kStep.z() / 0.05, 0.15);
+  EXPECT_NEAR(r.twist[1], -kStep.x() / 0.05, 0.15);
+  // 1 m of travel with 0.25 m keyframe spacing: several keyframes, each with 3D points.
+  EXPECT_GE(keyframes, 3);
+  const auto& key = vo.last_keyframe();
+  EXPECT_EQ(key.keypoints.size(), key.points_camera.size());
+  EXPECT_EQ(int(key.keypoints.size()), key.descriptors.rows);
+  ASSERT_FALSE(key.points_camera.empty());
+  EXPECT_NEAR(key.points_camera[0].z(), world.depth - (key.T_odom_base.translation().x()), 0.3);
+  // Covariances: symmetric, positive, growing with distance.
+  EXPECT_TRUE(r.pose_covariance.isApprox(r.pose_covariance.transpose(), 1e-9));
+  EXPECT_GT(r.pose_covariance(0, 0), 0);
+  EXPECT_GT(r.delta_covariance.diagonal().minCoeff(), 0);
+}
+
+TEST(StereoOdometry, TrackingLossResetsAndContinuesFromLastGoodPose) {
+  PlaneWorld world;
+  if (world.texture.empty()) GTEST_SKIP() << "opencv-aloe missing";
+  so::StereoOdometry vo(world.calib);
+  Eigen::Isometry3d last_good;
+  std::vector<so::TrackingStatus> status;
+  std::vector<Eigen::Vector3d> pos;
+  const cv::Mat blank(480, 640, CV_8UC1, cv::Scalar(128));
+  for (int k = 0; k < 16; ++k) {
+    so::OdometryResult r;
+    if (k == 8) {
+      r = vo.process(0.05 * k, blank, blank);  // camera covered: nothing to track
+    } else {
+      const auto [l, rr] = world.pair(kStep * k);
+      r = vo.process(0.05 * k, l, rr);
+    }
+    status.push_back(r.status);
+    pos.push_back(r.T_odom_base.translation());
+    if (r.status != so::TrackingStatus::kOk) std::printf("frame %d: %s (%s)\n", k, so::to_string(r.status), r.status_reason.c_str());
+  }
+  for (int k = 0; k < 8; ++k) EXPECT_EQ(status[k], so::TrackingStatus::kOk) << k;
+  EXPECT_EQ(status[8], so::TrackingStatus::kLost);
+  EXPECT_EQ(status[9], so::TrackingStatus::kLost) << "the blank frame is no reference";
+  EXPECT_EQ(status[10], so::TrackingStatus::kReset);
+  for (int k = 11; k < 16; ++k) EXPECT_EQ(status[k], so::TrackingStatus::kOk) << k;
+  EXPECT_TRUE(pos[8].isApprox(pos[7])) << "lost frames hold the last good pose";
+  EXPECT_TRUE(pos[9].isApprox(pos[7]));
+  // After the reset the motion 10 -> 15 is tracked again (the 7 -> 9 gap is not).
+  const Eigen::Vector3d step_base(kStep.z(), -kStep.x(), -kStep.y());
+  EXPECT_LT(((pos[10] - pos[7]) - step_base).norm(), 0.02);
+  EXPECT_LT(((pos[15] - pos[10]) - 5 * step_base).norm(), 0.03);
+}
+
+TEST(StereoOdometry, BadInputThrowsInputError) {
+  PlaneWorld world;
+  so::StereoOdometry vo(world.calib);
+  const cv::Mat img(480, 640, CV_8UC1, cv::Scalar(0));
+  EXPECT_THROW(vo.process(0.0, cv::Mat(), img), kestrel::InputError);
+  EXPECT_THROW(vo.process(0.0, img, cv::Mat(240, 320, CV_8UC1)), kestrel::InputError);
+  EXPECT_THROW(vo.process(0.0, cv::Mat(240, 320, CV_8UC1, cv::Scalar(0)), cv::Mat(240, 320, CV_8UC1)),
+               kestrel::InputError);
+  EXPECT_THROW(vo.process(NAN, img, img), kestrel::InputError);
+  EXPECT_THROW(vo.process(0.0, cv::Mat(480, 640, CV_32F, cv::Scalar(0)), img), kestrel::InputError);
+  vo.process(1.0, img, img);
+  EXPECT_THROW(vo.process(1.0, img, img), kestrel::InputError) << "time must increase";
+  kestrel::StereoCalibration bad = world.calib;
+  bad.baseline_m = 0;
+  EXPECT_THROW(so::StereoOdometry{bad}, kestrel::InputError);
+  so::StereoOdometryOptions o;
+  o.min_inliers = 1;
+  EXPECT_THROW((so::StereoOdometry{world.calib, o}), std::invalid_argument);
+}
+
+TEST(StereoOdometry, RealEurocStationaryCameraNoResetSmallDrift) {
+  const std::string dir = kData + "euroc-V1_01-micro";
+  if (!std::filesystem::exists(dir + "/mav0")) GTEST_SKIP() << "EuRoC excerpt missing";
+  const auto seq = kf::StereoSequence::open(dir, "euroc");
+  so::StereoOdometryOptions o;
+  o.T_base_camera = seq.T_body_left_camera();
+  so::StereoOdometry vo(seq.rectified(), o);
+  kestrel::Trajectory est;
+  int not_ok = 0, min_inliers = 1 << 30;
+  for (size_t i = 0; i < seq.size(); ++i) {
+    const auto f = seq.frame(i);
+    const auto r = vo.process(f.t, f.left, f.right);
+    if (i > 0) {
+      not_ok += r.status != so::TrackingStatus::kOk;
+      min_inliers = std::min(min_inliers, r.inliers);
+    }
+    est.push_back({f.t, r.T_odom_base});
+  }
+  const auto gt = kestrel::read_trajectory(dir + "/groundtruth/V1_01_easy_vicon2gt_tum.txt", kestrel::TrajectoryFormat::kTum);
+  const auto ate = so::absolute_trajectory_error(est, gt);
+  std::printf("EuRoC V1_01 excerpt: %zu frames, min inliers %d, end-to-start %.4f m, max excursion %.4f m, "
+              "ATE rmse %.4f m over %zu poses (ground truth moved %.4f m)\n",
+              est.size(), min_inliers, ate.estimate_travel_m, ate.max_excursion_m, ate.rmse_m, ate.pairs,
+              ate.groundtruth_travel_m);
+  EXPECT_EQ(not_ok, 0);
+  EXPECT_GT(min_inliers, 30);
+  EXPECT_GT(ate.pairs, 80u);
+  EXPECT_LT(ate.max_excursion_m, 0.05);
+  EXPECT_LT(ate.rmse_m, 0.03);
+}
+
+TEST(TrajectoryMetrics, UmeyamaRecoversAKnownTransform) {
+  std::vector<Eigen::Vector3d> a, b;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(1, -2, 0.5);
+  for (int i = 0; i < 20; ++i) {
+    a.emplace_back(std::sin(i), std::cos(0.3 * i), 0.1 * i);
+    b.push_back(T * a.back());
+  }
+  const Eigen::Isometry3d E = so::umeyama_se3(a, b);
+  EXPECT_TRUE(E.matrix().isApprox(T.matrix(), 1e-9));
+}
