@@ -7,9 +7,10 @@ kestrel_library(kestrel_datasets
     src/kitti.cpp
     src/dataset.cpp
     src/playback_clock.cpp
+    src/euroc_writer.cpp
   DEPS kestrel_common opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d Eigen3::Eigen Threads::Threads)
 
-kestrel_plugin(kestrel_datasets_cli SOURCES src/cli/dataset_command.cpp
+kestrel_plugin(kestrel_datasets_cli SOURCES src/cli/dataset_command.cpp src/cli/bench_command.cpp
                DEPS kestrel_datasets nlohmann_json::nlohmann_json)
 
 kestrel_test(datasets_test
@@ -18,4 +19,5 @@ kestrel_test(datasets_test
     test/kitti_test.cpp
     test/bad_input_test.cpp
     test/playback_clock_test.cpp
+    test/euroc_writer_test.cpp
   DEPS kestrel_datasets)

@@ -11,3 +11,6 @@ kestrel_test(stereo_camera_test
     test/stereo_pairer_test.cpp
     test/v4l2_camera_test.cpp
   DEPS kestrel_stereo_camera)
+
+kestrel_plugin(kestrel_stereo_camera_cli SOURCES src/cli/camera_command.cpp
+               DEPS kestrel_stereo_camera nlohmann_json::nlohmann_json)

@@ -177,14 +177,7 @@ TEST(EurocCopy, TopLevelCalibYamlMarksAPrerectifiedSequence) {
   KESTREL_REQUIRE_EUROC();
   TempDir tmp;
   testing::copy_euroc_subset(tmp.path(), 2);
-  StereoCalibration rect;
-  rect.width = 752;
-  rect.height = 480;
-  rect.fx = rect.fy = 420.0;
-  rect.cx = 376;
-  rect.cy = 240;
-  rect.baseline_m = 0.12;
-  rect.rectified = true;
+  const StereoCalibration rect = testing::rectified_calibration(752, 480, 420.0, 0.12);
   rect.save(tmp / "calib.yaml");
   EurocSource source(tmp.path());
   EXPECT_TRUE(source.prerectified());

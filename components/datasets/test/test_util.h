@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "kestrel/common/stereo_calibration.h"
+
 namespace kestrel::datasets::testing {
 
 namespace fs = std::filesystem;
@@ -54,6 +56,20 @@ inline std::vector<std::string> read_lines(const std::string& path) {
   std::vector<std::string> lines;
   for (std::string line; std::getline(in, line);) lines.push_back(line);
   return lines;
+}
+
+/// An ideal rectified rig: principal point at the image centre.
+inline StereoCalibration rectified_calibration(int width, int height, double f, double baseline_m) {
+  StereoCalibration c;
+  c.width = width;
+  c.height = height;
+  c.fx = c.fy = f;
+  c.cx = width / 2.0;
+  c.cy = height / 2.0;
+  c.baseline_m = baseline_m;
+  c.rectified = true;
+  c.fill_rectified_projections();
+  return c;
 }
 
 /// Copies the first `frames` rows of both cameras of the real excerpt (CSV rows, images,

@@ -8,6 +8,7 @@
 #include "kestrel/common/log.h"
 #include "kestrel/common/progress.h"
 #include "kestrel/datasets/dataset.h"
+#include "kestrel/datasets/euroc_writer.h"
 
 namespace {
 
@@ -141,8 +142,45 @@ int run_check(const std::vector<std::string>& argv) {
   return failed ? kestrel::cli::kBadInput : kestrel::cli::kOk;
 }
 
+int run_convert(const std::vector<std::string>& argv) {
+  kestrel::cli::Args args(argv, {"json"});
+  const bool as_json = args.flag("json");
+  const std::string out = args.require("out");
+  const long max_frames = args.get_int("frames", 0);
+  if (max_frames < 0) throw kestrel::cli::UsageError("--frames must be >= 0 (0 = all)");
+  const std::string policy = args.get("on-error", "stop");
+  if (policy != "stop" && policy != "skip") throw kestrel::cli::UsageError("--on-error must be stop or skip");
+  Opened opened = open_from_args(args, kestrel::datasets::parse_error_policy(policy));
+  args.reject_unknown();
+  StereoSource& source = *opened.source;
+  kestrel::datasets::EurocWriter writer(out, source.calibration(), source.T_body_left());
+  kestrel::Progress progress("dataset convert", source.size_hint(), as_json);
+  while (auto sample = source.next()) {
+    writer.write(*sample);
+    progress.update(writer.frames_written());
+    if (max_frames > 0 && writer.frames_written() >= static_cast<size_t>(max_frames)) break;
+  }
+  progress.finish();
+  if (source.has_ground_truth()) writer.write_ground_truth(source.ground_truth());
+  writer.close();
+  if (source.error()) throw *source.error();
+  json j = {{"source", opened.dir}, {"format", source.format()}, {"out", out},
+            {"frames_written", writer.frames_written()}, {"skipped", source.stats().skipped},
+            {"ground_truth_poses", source.ground_truth().size()}};
+  if (as_json) std::cout << j.dump(2) << "\n";
+  else std::printf("wrote %zu pairs (%s -> EuRoC) to %s%s\n", writer.frames_written(), source.format().c_str(),
+                   out.c_str(), source.has_ground_truth() ? " with ground truth" : "");
+  return kestrel::cli::kOk;
+}
+
 }  // namespace
 
+KESTREL_REGISTER_COMMAND("dataset convert", "copy a KITTI/EuRoC dataset (or part) into EuRoC layout",
+                         "kestrel dataset convert SRC --out DIR [--format euroc|kitti] [--gt FILE] [--frames N]\n"
+                         "                        [--on-error stop|skip] [--json]\n"
+                         "  writes mav0/cam{0,1}/{data.csv,data/*.png,sensor.yaml}, ground truth as\n"
+                         "  mav0/state_groundtruth_estimate0/data.csv and calib.yaml for rectified input",
+                         run_convert);
 KESTREL_REGISTER_COMMAND("dataset info", "frames, pairing, resolution, calibration and ground truth of a dataset",
                          "kestrel dataset info DIR [--format euroc|kitti] [--gt FILE] [--json]\n"
                          "  DIR     EuRoC ASL folder (mav0/...) or KITTI odometry sequence (image_0/, times.txt)\n"
