@@ -1,6 +1,7 @@
 #include "supervisor.h"
 
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -30,6 +31,9 @@ pid_t spawn(const std::string& self_exe, const std::string& launch_path, const s
   const pid_t pid = fork();
   if (pid < 0) throw std::runtime_error(std::string("fork failed: ") + std::strerror(errno));
   if (pid == 0) {
+    // A child must not outlive its supervisor (e.g. when the launcher is SIGKILLed).
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (getppid() == 1) _exit(1);
     // The child keeps the blocked signal mask; ComponentHost::spin() waits for them.
     std::vector<std::string> args = {self_exe, "launch", launch_path, "--process", process_name};
     std::vector<char*> argv;

@@ -110,7 +110,8 @@ struct TopicReader {
   dds_entity_t reader = 0;
 };
 
-TopicReader open_reader(rt::Context& context, const std::string& ros_or_dds_name, double wait_s) {
+TopicReader open_reader(rt::Context& context, const std::string& ros_or_dds_name, double wait_s,
+                        bool replay_history) {
   std::string name = ros_or_dds_name;
   if (name.rfind("rt/", 0) != 0 && name.rfind("DCPS", 0) != 0) {
     while (!name.empty() && name.front() == '/') name.erase(name.begin());
@@ -138,7 +139,7 @@ TopicReader open_reader(rt::Context& context, const std::string& ros_or_dds_name
                              "', which this Kestrel build does not know (a foreign or mismatched peer?)");
   // Match whatever the writer offers: best-effort readers accept reliable writers, and a
   // transient-local request (only if offered) replays the writer's history, e.g. the map.
-  rt::Qos q{false, it->second.writer_transient_local, 100};
+  rt::Qos q{false, replay_history && it->second.writer_transient_local, 100};
   if (it->second.writer_transient_local) q.reliable = it->second.writer_reliable;
   dds_qos_t* qos = rt::make_dds_qos(q, false);
   const dds_entity_t topic = context.topic(name, r.type);
@@ -183,7 +184,7 @@ int run_topic_echo(const std::vector<std::string>& argv) {
   const double duration = args.get_double("duration", 0);
   rt::Context context(context_options(args));
   args.reject_unknown();
-  const TopicReader r = open_reader(context, args.positionals()[0], wait);
+  const TopicReader r = open_reader(context, args.positionals()[0], wait, true);
   long printed = 0;
   take_loop(r, duration, [&](const void* sample, const dds_sample_info_t&) {
     std::printf("%s---\n", rt::format_message(r.type, sample).c_str());
@@ -202,7 +203,8 @@ int run_topic_hz(const std::vector<std::string>& argv) {
   const bool json = args.flag("json");
   rt::Context context(context_options(args));
   args.reject_unknown();
-  const TopicReader r = open_reader(context, args.positionals()[0], wait);
+  // No history replay: a burst of latched samples would inflate the rate.
+  const TopicReader r = open_reader(context, args.positionals()[0], wait, false);
   std::vector<double> arrivals;
   auto last_report = std::chrono::steady_clock::now();
   auto report = [&](bool final_report) {

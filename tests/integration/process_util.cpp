@@ -68,7 +68,7 @@ int run(const std::vector<std::string>& argv, std::string* output, double timeou
   Child c = spawn(argv, tmpl);
   int code = wait_exit(c, timeout_s);
   if (code == -1) {
-    kill(c.pid, SIGKILL);
+    kill(-c.pid, SIGKILL);  // the whole process group: launcher and its children
     wait_exit(c, 5);
   }
   if (output) *output = read_file(tmpl);

@@ -31,11 +31,11 @@ std::string expected_values(int count, int factor) {
 std::string pipeline_yaml(bool split, int count, const std::string& out_file, const std::string& restart = "never") {
   const std::string source = "      - type: demo_source\n        name: source\n"
                              "        parameters: {rate_hz: 200, count: " + std::to_string(count) +
-                             ", wait_for_subscribers: 1, qos: events}\n";
+                             ", wait_for_subscribers: 1, qos: log}\n";
   const std::string relay = "      - type: demo_relay\n        name: relay\n"
-                            "        parameters: {multiply: 7, hold_until_subscribed: true}\n";
+                            "        parameters: {multiply: 7, hold_until_subscribed: true, qos: log}\n";
   const std::string sink = "      - type: demo_sink\n        name: sink\n        parameters: {expect: " +
-                           std::to_string(count) + ", output_file: \"" + out_file + "\"}\n";
+                           std::to_string(count) + ", qos: log, output_file: \"" + out_file + "\"}\n";
   if (!split) return "processes:\n  - name: all\n    components:\n" + source + relay + sink;
   return "processes:\n"
          "  - name: camera\n    restart: " + restart + "\n    components:\n" + source +

@@ -86,6 +86,10 @@ dds_entity_t Context::topic(const std::string& name, const dds_topic_descriptor_
     throw std::runtime_error("cannot create topic '" + name + "' of type '" + descriptor->m_typename +
                              "': " + dds_strretcode(-t));
   topics_[name] = {t, descriptor};
+  auto remote = remote_types_.find(name);
+  if (remote != remote_types_.end())
+    for (const auto& rt : remote->second)
+      if (rt.first != descriptor->m_typename) report_conflict_locked(name, rt.first, rt.second, descriptor->m_typename);
   return t;
 }
 
@@ -128,19 +132,24 @@ void Context::check_remote_endpoint(dds_entity_t builtin_reader, bool is_publica
       const auto* ep = static_cast<const dds_builtintopic_endpoint_t*>(samples[i]);
       if (!ep->topic_name || !ep->type_name) continue;
       std::lock_guard<std::mutex> lock(mutex_);
+      remote_types_[ep->topic_name].insert({ep->type_name, is_publication});
       auto it = topics_.find(ep->topic_name);
       if (it == topics_.end()) continue;
       const std::string expected = it->second.second->m_typename;
-      if (expected == ep->type_name) continue;
-      const std::string message = std::string("type mismatch on topic '") + ep->topic_name + "': a remote " +
-                                  (is_publication ? "publisher" : "subscriber") + " uses type '" + ep->type_name +
-                                  "', this process uses '" + expected + "'; they will never communicate";
-      if (reported_conflicts_.insert(message).second) {
-        type_conflicts_.push_back(message);
-        KLOG_ERROR("dds", message);
-      }
+      if (expected != ep->type_name) report_conflict_locked(ep->topic_name, ep->type_name, is_publication, expected);
     }
     dds_return_loan(builtin_reader, samples, n);
+  }
+}
+
+void Context::report_conflict_locked(const std::string& topic, const std::string& remote_type, bool is_publication,
+                                     const std::string& local_type) {
+  const std::string message = "type mismatch on topic '" + topic + "': a remote " +
+                              (is_publication ? "publisher" : "subscriber") + " uses type '" + remote_type +
+                              "', this process uses '" + local_type + "'; they will never communicate";
+  if (reported_conflicts_.insert(message).second) {
+    type_conflicts_.push_back(message);
+    KLOG_ERROR("dds", message);
   }
 }
 

@@ -77,7 +77,7 @@ Node::Node(Context& context, std::string name, std::string type, Parameters para
       params_(std::move(parameters)),
       remaps_(std::move(remaps)),
       clock_(clock),
-      strand_(name_) {
+      strand_(name_, context.participant()) {
   stats_publisher_ = std::make_shared<Publisher<kestrel_msg_dds__ComponentStats_>>(
       context_, dds_topic_name("kestrel/stats"), Qos::state());
 }
@@ -96,7 +96,7 @@ std::string Node::resolve(const std::string& ros_name) const {
 
 void Node::create_timer(double period_s, std::function<void()> callback) {
   timers_.push_back(context_.add_timer(period_s, &strand_, [this, cb = std::move(callback)] {
-    if (state_ == State::kActive) cb();
+    if (state_ == State::kActive && (!timer_gate_ || timer_gate_->load())) cb();
   }));
 }
 

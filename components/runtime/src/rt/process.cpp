@@ -57,13 +57,17 @@ void ComponentHost::add(const ComponentSpec& spec) {
   instance.node->params().reject_unknown();
   instance.node->set_state(Node::State::kInactive);
   Node* node = instance.node.get();
+  node->set_timer_gate(&all_active_);
   context_.add_timer(1.0, &node->strand(), [node] { node->publish_stats(); });
   KLOG_INFO("launch", "configured " << spec.type << " '" << spec.name << "'");
   instances_.push_back(std::move(instance));
 }
 
 void ComponentHost::activate_all() {
-  for (auto& i : instances_) {
+  // Downstream first (launch files list sources first), and timers gated until the end, so a
+  // source's first samples are never dropped by a consumer that is still inactive.
+  for (auto it = instances_.rbegin(); it != instances_.rend(); ++it) {
+    auto& i = *it;
     Node* node = i.node.get();
     Component* c = i.component.get();
     // Activate on the component's strand so activation never races its callbacks.
@@ -73,6 +77,7 @@ void ComponentHost::activate_all() {
     });
     node->strand().drain();
   }
+  all_active_.store(true);
 }
 
 int ComponentHost::spin() {

@@ -10,7 +10,7 @@ namespace kestrel::rt {
 namespace {
 void on_offered_incompatible_qos(dds_entity_t writer, const dds_offered_incompatible_qos_status_t status,
                                  void* arg) {
-  const auto* topic = static_cast<const std::string*>(arg);
+  const auto* topic = &static_cast<const PublisherBase*>(arg)->topic();
   KLOG_ERROR("dds", "incompatible QoS on '" << *topic << "': a reader requested more than this writer offers "
                                             << "(policy id " << status.last_policy_id << ", "
                                             << status.total_count << " readers so far)");
@@ -21,8 +21,11 @@ PublisherBase::PublisherBase(Context& context, std::string topic, const dds_topi
     : context_(context), topic_(std::move(topic)), qos_(qos) {
   const dds_entity_t t = context_.topic(topic_, type);
   dds_qos_t* q = make_dds_qos(qos_, false);
-  dds_listener_t* listener = dds_create_listener(&topic_);
+  dds_listener_t* listener = dds_create_listener(this);
   dds_lset_offered_incompatible_qos(listener, on_offered_incompatible_qos);
+  dds_lset_publication_matched(listener, [](dds_entity_t, const dds_publication_matched_status_t st, void* arg) {
+    static_cast<PublisherBase*>(arg)->remote_matched_.store(st.current_count);
+  });
   writer_ = dds_create_writer(context_.participant(), t, q, listener);
   dds_delete_listener(listener);
   dds_delete_qos(q);
@@ -34,11 +37,7 @@ PublisherBase::~PublisherBase() {
   if (writer_ > 0) dds_delete(writer_);
 }
 
-uint32_t PublisherBase::remote_subscribers() const {
-  dds_publication_matched_status_t st;
-  if (dds_get_publication_matched_status(writer_, &st) < 0) return 0;
-  return st.current_count;
-}
+uint32_t PublisherBase::remote_subscribers() const { return remote_matched_.load(); }
 
 uint32_t PublisherBase::local_subscribers() const {
   return static_cast<uint32_t>(context_.bus().sink_count(topic_));

@@ -9,24 +9,28 @@ Qos Qos::by_name(const std::string& name) {
   if (name == "state") return state();
   if (name == "map") return map();
   if (name == "events") return events();
-  throw std::invalid_argument("unknown QoS profile '" + name + "' (sensor|state|map|events)");
+  if (name == "log") return log();
+  if (name == "keep_all") return keep_all();
+  throw std::invalid_argument("unknown QoS profile '" + name + "' (sensor|state|map|events|log)");
 }
 
 std::string Qos::describe() const {
   return std::string(reliable ? "reliable" : "best-effort") + ", " +
-         (transient_local ? "transient-local" : "volatile") + ", keep-last " + std::to_string(depth);
+         (transient_local ? "transient-local" : "volatile") +
+         (depth > 0 ? ", keep-last " + std::to_string(depth) : std::string(", keep-all"));
 }
 
 dds_qos_t* make_dds_qos(const Qos& qos, bool for_reader) {
   dds_qos_t* q = dds_create_qos();
-  dds_qset_history(q, DDS_HISTORY_KEEP_LAST, qos.depth);
+  if (qos.depth > 0) dds_qset_history(q, DDS_HISTORY_KEEP_LAST, qos.depth);
+  else dds_qset_history(q, DDS_HISTORY_KEEP_ALL, DDS_LENGTH_UNLIMITED);
   if (qos.reliable)
     dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_INFINITY);
   else
     dds_qset_reliability(q, DDS_RELIABILITY_BEST_EFFORT, 0);
   if (qos.transient_local) {
     dds_qset_durability(q, DDS_DURABILITY_TRANSIENT_LOCAL);
-    dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, qos.depth, DDS_LENGTH_UNLIMITED,
+    dds_qset_durability_service(q, 0, DDS_HISTORY_KEEP_LAST, qos.depth > 0 ? qos.depth : 1000, DDS_LENGTH_UNLIMITED,
                                 DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
   } else {
     dds_qset_durability(q, DDS_DURABILITY_VOLATILE);

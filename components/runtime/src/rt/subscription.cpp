@@ -7,7 +7,7 @@ namespace kestrel::rt {
 namespace {
 void on_requested_incompatible_qos(dds_entity_t reader, const dds_requested_incompatible_qos_status_t status,
                                    void* arg) {
-  const auto* topic = static_cast<const std::string*>(arg);
+  const auto* topic = &static_cast<const SubscriptionBase*>(arg)->topic();
   KLOG_ERROR("dds", "incompatible QoS on '" << *topic << "': a writer offers less than this reader requests "
                                             << "(policy id " << status.last_policy_id
                                             << "; e.g. a best-effort writer cannot feed a reliable reader)");
@@ -28,30 +28,55 @@ SubscriptionBase::~SubscriptionBase() { stop(); }
 void SubscriptionBase::start() {
   const dds_entity_t t = context_.topic(topic_, type_);
   dds_qos_t* q = make_dds_qos(qos_, true);
-  dds_listener_t* listener = dds_create_listener(&topic_);
+  dds_listener_t* listener = dds_create_listener(this);
   dds_lset_requested_incompatible_qos(listener, on_requested_incompatible_qos);
   reader_ = dds_create_reader(context_.participant(), t, q, listener);
   dds_delete_listener(listener);
   dds_delete_qos(q);
   if (reader_ < 0) throw std::runtime_error("cannot create reader on '" + topic_ + "': " + dds_strretcode(-reader_));
-  std::weak_ptr<SubscriptionBase> weak = shared_from_this();
-  context_.watch_reader(reader_, [weak] {
-    if (auto self = weak.lock()) self->take_from_dds();
-  });
-  context_.bus().add_sink(topic_, type_, weak, qos_.transient_local);
+}
+
+void SubscriptionBase::set_enabled(bool enabled) {
+  std::unique_lock<std::mutex> lock(attach_mutex_);
+  enabled_.store(enabled);
+  if (enabled && !sink_added_ && !stopped_.load()) {
+    // Joining the intra-process bus on first activation replays transient-local samples
+    // to a subscriber that is ready for them.
+    sink_added_ = true;
+    std::weak_ptr<SubscriptionBase> weak = shared_from_this();
+    context_.bus().add_sink(topic_, type_, weak, qos_.transient_local);
+  }
+  if (stopped_.load() || reader_ <= 0 || enabled == attached_) return;
+  if (enabled) {
+    std::weak_ptr<SubscriptionBase> weak = shared_from_this();
+    auto on_data = [weak] {
+      if (auto self = weak.lock()) self->take_from_dds();
+    };
+    if (strand_->has_waitset()) strand_->attach_reader(reader_, on_data);
+    else context_.watch_reader(reader_, on_data);
+  } else {
+    if (strand_->has_waitset()) strand_->detach_reader(reader_);
+    else context_.unwatch_reader(reader_);
+  }
+  attached_ = enabled;
 }
 
 void SubscriptionBase::stop() {
+  std::lock_guard<std::mutex> lock(attach_mutex_);
   if (stopped_.exchange(true)) return;
   if (reader_ > 0) {
-    context_.unwatch_reader(reader_);
+    if (attached_) {
+      if (strand_->has_waitset()) strand_->detach_reader(reader_);
+      else context_.unwatch_reader(reader_);
+      attached_ = false;
+    }
     dds_delete(reader_);
     reader_ = 0;
   }
 }
 
 void SubscriptionBase::take_from_dds() {
-  constexpr int kBatch = 8;
+  constexpr int kBatch = 16;
   for (;;) {
     void* samples[kBatch];
     dds_sample_info_t infos[kBatch];
@@ -63,7 +88,15 @@ void SubscriptionBase::take_from_dds() {
         const dds_topic_descriptor_t* type = type_;
         std::shared_ptr<const void> owned(samples[i],
                                           [type](const void* p) { dds_sample_free(const_cast<void*>(p), type, DDS_FREE_ALL); });
-        deliver(owned);
+        if (strand_->in_strand()) {
+          // Already on the strand: dispatch directly (the reader's own history is the queue).
+          if (enabled_.load() && !stopped_.load()) {
+            received_.fetch_add(1);
+            callback_(owned);
+          }
+        } else {
+          deliver(owned);
+        }
       } else {
         dds_sample_free(samples[i], type_, DDS_FREE_ALL);
       }
@@ -79,7 +112,7 @@ void SubscriptionBase::deliver(const std::shared_ptr<const void>& sample) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     pending_.push_back(sample);
-    while (static_cast<int>(pending_.size()) > qos_.depth) {
+    while (qos_.depth > 0 && static_cast<int>(pending_.size()) > qos_.depth) {
       pending_.pop_front();
       dropped_.fetch_add(1);
     }

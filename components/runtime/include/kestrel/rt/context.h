@@ -84,6 +84,9 @@ class Context {
   std::map<std::string, std::pair<dds_entity_t, const dds_topic_descriptor_t*>> topics_;
   std::map<dds_entity_t, std::pair<dds_entity_t, std::function<void()>>> readers_;  // readcond -> (reader, fn)
   std::vector<std::string> type_conflicts_;
+  std::map<std::string, std::set<std::pair<std::string, bool>>> remote_types_;  // topic -> (type, is_pub)
+  void report_conflict_locked(const std::string& topic, const std::string& remote_type, bool is_publication,
+                              const std::string& local_type);
   std::set<std::string> reported_conflicts_;
   std::atomic<bool> stopping_{false};
   std::thread waitset_thread_;

@@ -77,6 +77,9 @@ class Node {
   State state() const { return state_; }
   void publish_stats();
   static void set_shutdown_handler(std::function<void(int)> handler);
+  /// Timers only fire once the hosting process has activated every component, so no source
+  /// publishes before its downstream subscribers accept data.
+  void set_timer_gate(const std::atomic<bool>* gate) { timer_gate_ = gate; }
 
  private:
   Context& context_;
@@ -90,6 +93,7 @@ class Node {
   std::vector<SubscriptionBase*> subscriptions_;
   std::vector<std::shared_ptr<void>> keep_alive_;
   std::vector<Context::TimerId> timers_;
+  const std::atomic<bool>* timer_gate_ = nullptr;
   mutable std::mutex stats_mutex_;
   std::map<std::string, std::unique_ptr<TimingStat>> timings_;
   std::string status_;

@@ -3,6 +3,7 @@
 // so every component flushes its outputs.
 #pragma once
 
+#include <atomic>
 #include <map>
 #include <memory>
 #include <string>
@@ -47,6 +48,7 @@ class ComponentHost {
   Context& context_;
   Clock clock_;
   std::vector<Instance> instances_;
+  std::atomic<bool> all_active_{false};
   bool shut_down_ = false;
 };
 

@@ -39,6 +39,8 @@ class PublisherBase {
   Qos qos_;
   dds_entity_t writer_ = 0;
   std::atomic<uint64_t> published_{0};
+  // Kept current by the publication-matched listener, so publish() does not query DDS.
+  std::atomic<uint32_t> remote_matched_{0};
 };
 
 template <class T>

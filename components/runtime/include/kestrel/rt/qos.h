@@ -2,7 +2,9 @@
 //   sensor : best-effort, volatile, keep-last 5  (images, clouds: newest wins)
 //   state  : reliable, volatile, keep-last 10    (poses, paths, status, deltas)
 //   map    : reliable, transient-local, keep-last 1 (snapshots: late joiners get the map)
-//   events : reliable, volatile, keep-all-ish (depth 1000) (goals, loop events)
+//   events : reliable, volatile, keep-last 1000 (goals, loop events)
+//   log    : reliable, transient-local, keep-last 1000 (event logs late joiners replay; tests
+//            that must not lose the samples sent while discovery completes)
 #pragma once
 
 #include <dds/dds.h>
@@ -14,13 +16,16 @@ namespace kestrel::rt {
 struct Qos {
   bool reliable = true;
   bool transient_local = false;
-  int depth = 10;
+  int depth = 10;  ///< keep-last depth; <= 0 means keep-all
 
   static Qos sensor() { return {false, false, 5}; }
   static Qos state() { return {true, false, 10}; }
   static Qos map() { return {true, true, 1}; }
   static Qos events() { return {true, false, 1000}; }
-  /// "sensor" | "state" | "map" | "events"; throws std::invalid_argument.
+  static Qos log() { return {true, true, 1000}; }
+  /// Reliable keep-all: lossless streams where the writer should block rather than drop.
+  static Qos keep_all() { return {true, false, 0}; }
+  /// "sensor" | "state" | "map" | "events" | "log"; throws std::invalid_argument.
   static Qos by_name(const std::string& name);
   std::string describe() const;
 };

@@ -1,11 +1,18 @@
 // A serial task queue with its own worker thread. Each component instance gets one strand, so
 // its callbacks never run concurrently with each other (no locking inside components), while
-// different components run in parallel on the available cores. Idle strands block on a
-// condition variable: nothing busy-waits.
+// different components run in parallel on the available cores.
+//
+// A strand created with a DDS participant waits on its own Cyclone waitset: DDS readers
+// attached to it are taken and dispatched on the strand thread itself (one thread hop from the
+// network to the callback, like an rclcpp executor), and posted tasks wake it through a guard
+// condition. Without a participant it blocks on a condition variable. Nothing busy-waits.
 #pragma once
+
+#include <dds/dds.h>
 
 #include <condition_variable>
 #include <deque>
+#include <map>
 #include <functional>
 #include <mutex>
 #include <string>
@@ -15,7 +22,7 @@ namespace kestrel::rt {
 
 class Strand {
  public:
-  explicit Strand(std::string name);
+  explicit Strand(std::string name, dds_entity_t participant = 0);
   ~Strand();
   Strand(const Strand&) = delete;
   Strand& operator=(const Strand&) = delete;
@@ -26,11 +33,17 @@ class Strand {
   void drain();
   /// Runs what is queued, then joins the worker. Idempotent.
   void stop();
+  /// Calls `on_data` on this strand whenever `reader` has data (needs a participant).
+  void attach_reader(dds_entity_t reader, std::function<void()> on_data);
+  void detach_reader(dds_entity_t reader);
+  bool has_waitset() const { return waitset_ > 0; }
   bool in_strand() const { return std::this_thread::get_id() == worker_.get_id(); }
   const std::string& name() const { return name_; }
 
  private:
   void run();
+  void run_waitset();
+  void wake();
   std::string name_;
   std::mutex mutex_;
   std::condition_variable wake_;
@@ -38,6 +51,10 @@ class Strand {
   std::deque<std::function<void()>> tasks_;
   bool stopping_ = false;
   bool busy_ = false;
+  dds_entity_t waitset_ = 0;
+  dds_entity_t guard_ = 0;
+  std::mutex readers_mutex_;
+  std::map<dds_entity_t, std::pair<dds_entity_t, std::function<void()>>> readers_;  // cond -> (reader, fn)
   std::thread worker_;
 };
 

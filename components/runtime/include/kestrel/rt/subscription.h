@@ -33,8 +33,9 @@ class SubscriptionBase : public LocalSink, public std::enable_shared_from_this<S
   const std::string& topic() const { return topic_; }
   uint64_t received() const { return received_.load(); }
   uint64_t dropped() const { return dropped_.load(); }
-  /// While paused (component inactive) samples are discarded.
-  void set_enabled(bool enabled) { enabled_.store(enabled); }
+  /// While disabled (component inactive) DDS samples stay in the reader's history (so
+  /// transient-local replays are not lost) and intra-process samples are discarded.
+  void set_enabled(bool enabled);
 
  private:
   void take_from_dds();
@@ -49,7 +50,10 @@ class SubscriptionBase : public LocalSink, public std::enable_shared_from_this<S
   std::mutex mutex_;
   std::deque<std::shared_ptr<const void>> pending_;
   bool drain_scheduled_ = false;
-  std::atomic<bool> enabled_{true};
+  std::atomic<bool> enabled_{false};
+  bool attached_ = false;
+  bool sink_added_ = false;
+  std::mutex attach_mutex_;
   std::atomic<bool> stopped_{false};
   std::atomic<uint64_t> received_{0};
   std::atomic<uint64_t> dropped_{0};
@@ -66,6 +70,7 @@ class Subscription {
               cb(std::static_pointer_cast<const T>(s));
             })) {
     impl_->start();
+    impl_->set_enabled(true);  // a Node disables it again until its component is active
   }
   ~Subscription() { impl_->stop(); }
   SubscriptionBase& base() { return *impl_; }
