@@ -28,12 +28,13 @@ struct Child {
 };
 
 pid_t spawn(const std::string& self_exe, const std::string& launch_path, const std::string& process_name) {
+  const pid_t parent = getpid();
   const pid_t pid = fork();
   if (pid < 0) throw std::runtime_error(std::string("fork failed: ") + std::strerror(errno));
   if (pid == 0) {
     // A child must not outlive its supervisor (e.g. when the launcher is SIGKILLed).
     prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (getppid() == 1) _exit(1);
+    if (getppid() != parent) _exit(1);  // the supervisor died before prctl took effect
     // The child keeps the blocked signal mask; ComponentHost::spin() waits for them.
     std::vector<std::string> args = {self_exe, "launch", launch_path, "--process", process_name};
     std::vector<char*> argv;
