@@ -26,3 +26,7 @@ if(TARGET kestrel_rt)
   file(GLOB KESTREL_RT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test/rt_*_test.cpp)
   kestrel_test(rt_test SOURCES ${KESTREL_RT_TESTS} DEPS kestrel_rt)
 endif()
+if(TARGET kestrel_rt)
+  # Message <-> cv::Mat / Eigen / calibration conversions for component adapters.
+  kestrel_library(kestrel_rt_convert SOURCES src/convert/convert.cpp DEPS kestrel_rt opencv_core Eigen3::Eigen)
+endif()
