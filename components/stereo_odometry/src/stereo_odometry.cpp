@@ -298,7 +298,10 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
       for (size_t k = 0; k < pairs.size(); ++k)
         if (est.inliers[k] && ids.count(frame->track_ids[pairs[k].second])) ++kept;
     }
-    const double overlap = keyframe_.track_ids.empty() ? 0.0 : double(kept) / double(keyframe_.track_ids.size());
+    // Overlap relative to how many keyframe tracks the first frame after it confirmed as
+    // inliers (not all keyframe features are ever matchable).
+    if (keyframe_reference_tracks_ < 0) keyframe_reference_tracks_ = kept;
+    const double overlap = keyframe_reference_tracks_ <= 0 ? 0.0 : double(kept) / double(keyframe_reference_tracks_);
     keyframe = rel.translation().norm() > options_.keyframe_translation_m || rot > options_.keyframe_rotation_rad ||
                overlap < options_.keyframe_min_overlap;
   }
@@ -312,6 +315,7 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
     keyframe_.binary = frame->left.binary;
     keyframe_.points_camera = frame->points;
     keyframe_.track_ids = frame->track_ids;
+    keyframe_reference_tracks_ = -1;
   }
   r.is_keyframe = keyframe && r.status != TrackingStatus::kLost;
 

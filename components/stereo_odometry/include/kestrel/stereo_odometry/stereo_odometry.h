@@ -56,7 +56,9 @@ struct StereoOdometryOptions {
   // Keyframes: a new keyframe when any threshold is exceeded since the last one.
   double keyframe_translation_m = 0.25;
   double keyframe_rotation_rad = 0.26;   ///< ~15 deg
-  double keyframe_min_overlap = 0.5;     ///< fraction of the keyframe's tracks still inliers
+  /// Minimum fraction of the keyframe's tracks (as confirmed by the frame after it) that are
+  /// still inliers.
+  double keyframe_min_overlap = 0.5;
   Eigen::Isometry3d T_base_camera = default_T_base_camera();
   Eigen::Isometry3d initial_pose = Eigen::Isometry3d::Identity();  ///< T_odom_base at t0
 
@@ -146,6 +148,7 @@ class StereoOdometry {
   int64_t next_track_id_ = 0;
   int64_t next_keyframe_id_ = 0;
   int consecutive_lost_ = 0;
+  int keyframe_reference_tracks_ = -1;  // keyframe tracks confirmed by the next frame
 };
 
 }  // namespace kestrel::stereo_odometry
