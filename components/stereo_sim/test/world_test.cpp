@@ -1,0 +1,200 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <deque>
+#include <string>
+
+#include "kestrel/common/error.h"
+#include "kestrel/stereo_sim/world.h"
+
+using namespace kestrel::sim;
+using Eigen::Vector3d;
+
+namespace {
+
+const char* kSimpleWorld = R"(name: simple
+seed: 3
+ground: {height: 0.0, material: grass}
+objects:
+  - {type: box, name: cube, center: [5.0, 0.0, 1.0], size: [2.0, 2.0, 2.0]}
+  - {type: tree, name: tree, position: [0.0, 8.0], trunk_radius: 0.2, trunk_height: 2.0, crown_radius: 1.0, crown_height: 3.0}
+people:
+  - {name: walker, waypoints: [[0, -4], [4, -4], [4, -8], [0, -8]], speed: 1.4}
+start: [0.0, 0.0, 1.0]
+goal: [10.0, 0.0, 2.0]
+)";
+
+std::string error_of(const std::string& yaml) {
+  try {
+    World::parse(yaml, "bad.yaml");
+  } catch (const kestrel::InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+/// Distance to the nearest obstacle ignoring the ground plane (what the 1.4 m clearance
+/// rule is about: the vehicle takes off from the ground).
+double obstacle_distance(const World& w, const Vector3d& p, double t = 0.0) {
+  double d = 1e9;
+  for (const Primitive& prim : w.primitives_at(t)) d = std::min(d, signed_distance(prim, p));
+  return d;
+}
+
+/// 26-connected flood fill on a grid of `step` metres over the world bounds: is `goal`
+/// reachable from `start` through cells with >= clearance to every obstacle (z >= 0.5 m)?
+bool reachable(const World& w, const Vector3d& start, const Vector3d& goal, double clearance, double step) {
+  const Eigen::AlignedBox3d b = w.bounds();
+  const Vector3d lo = b.min() - Vector3d(3, 3, 0), hi = b.max() + Vector3d(3, 3, 3);
+  const Eigen::Vector3i n = ((hi - lo) / step).cast<int>() + Eigen::Vector3i::Ones();
+  const auto index = [&](const Eigen::Vector3i& c) { return (static_cast<size_t>(c.z()) * n.y() + c.y()) * n.x() + c.x(); };
+  const auto cell = [&](const Vector3d& p) { return Eigen::Vector3i(((p - lo) / step).array().round().cast<int>()); };
+  std::vector<char> seen(static_cast<size_t>(n.x()) * n.y() * n.z(), 0);
+  std::deque<Eigen::Vector3i> queue{cell(start)};
+  const Eigen::Vector3i target = cell(goal);
+  seen[index(queue.front())] = 1;
+  while (!queue.empty()) {
+    const Eigen::Vector3i c = queue.front();
+    queue.pop_front();
+    if ((c - target).cwiseAbs().maxCoeff() <= 1) return true;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const Eigen::Vector3i m = c + Eigen::Vector3i(dx, dy, dz);
+          if ((m.array() < 0).any() || (m.array() >= n.array()).any() || seen[index(m)]) continue;
+          seen[index(m)] = 1;
+          const Vector3d p = lo + m.cast<double>() * step;
+          if (p.z() < 0.5 || obstacle_distance(w, p) < clearance) continue;
+          queue.push_back(m);
+        }
+  }
+  return false;
+}
+
+}  // namespace
+
+TEST(World, ParsesObjectsPeopleAndBounds) {
+  const World w = World::parse(kSimpleWorld, "simple.yaml");
+  EXPECT_EQ(w.name(), "simple");
+  ASSERT_EQ(w.objects().size(), 2u);
+  EXPECT_EQ(w.static_primitives().size(), 3u);  // cube + trunk + crown
+  ASSERT_EQ(w.people().size(), 1u);
+  EXPECT_NEAR(w.people()[0].speed, 1.4, 1e-12);
+  const Eigen::AlignedBox3d b = w.bounds();
+  EXPECT_NEAR(b.max().x(), 10.0, 1e-9);   // the goal
+  EXPECT_NEAR(b.max().y(), 9.0, 1e-6);    // the tree crown
+  EXPECT_NEAR(b.min().y(), -8.25, 1e-9);  // the walker's loop + radius
+  EXPECT_NEAR(b.min().z(), 0.0, 1e-12);
+}
+
+TEST(World, YamlErrorsNameFileLineAndKey) {
+  const std::string base = "name: x\nobjects:\n  - {type: box, center: [1, 2, 1], size: [1, 1, 1]}\n";
+  std::string e = error_of("name: x\ncolour: red\n");
+  EXPECT_NE(e.find("bad.yaml:2"), std::string::npos) << e;
+  EXPECT_NE(e.find("colour"), std::string::npos) << e;
+  e = error_of(base + "  - {type: box, center: [1, 2, 1], size: [1, 1, 1], colr: 1}\n");
+  EXPECT_NE(e.find("bad.yaml:4"), std::string::npos) << e;
+  EXPECT_NE(e.find("objects[1].colr"), std::string::npos) << e;
+  e = error_of("name: x\nobjects:\n  - type: pole\n    position: [1, 1]\n    radius: thick\n");
+  EXPECT_NE(e.find("bad.yaml:5"), std::string::npos) << e;
+  EXPECT_NE(e.find("radius"), std::string::npos) << e;
+  e = error_of("name: x\nobjects:\n  - type: pole\n    position: [1, 1]\n    height: .nan\n");
+  EXPECT_NE(e.find("bad.yaml:5"), std::string::npos) << e;
+  EXPECT_NE(e.find("finite"), std::string::npos) << e;
+  e = error_of("name: x\nstart: [1, .nan, 2]\n");
+  EXPECT_NE(e.find("bad.yaml:2"), std::string::npos) << e;
+  e = error_of(base + "  - {type: box, center: [1, 2, 1], size: [1, 1, 1], material: plutonium}\n");
+  EXPECT_NE(e.find("plutonium"), std::string::npos) << e;
+  e = error_of("name: x\npeople:\n  - {waypoints: [[0, 0], [1, .nan]]}\n");
+  EXPECT_NE(e.find("bad.yaml:3"), std::string::npos) << e;
+  e = error_of("name: x\ntrajectory:\n  waypoints:\n    - [0, 0, 1]\n    - [1, 0]\n");
+  EXPECT_NE(e.find("bad.yaml:5"), std::string::npos) << e;
+  e = error_of("name: x\nobjects:\n  - {type: spaceship, center: [0, 0, 0]}\n");
+  EXPECT_NE(e.find("spaceship"), std::string::npos) << e;
+  e = error_of("name: [unclosed\n");
+  EXPECT_NE(e.find("bad.yaml"), std::string::npos) << e;
+  EXPECT_NE(error_of("materials:\n  shiny: {pattern: mirror}\n").find("mirror"), std::string::npos);
+  EXPECT_THROW(World::load("/nonexistent/world.yaml"), kestrel::InputError);
+}
+
+TEST(World, PersonWalksTheLoopAtConstantSpeed) {
+  const World w = World::parse(kSimpleWorld, "simple.yaml");
+  const Person& p = w.people()[0];
+  EXPECT_NEAR(p.loop_length(), 16.0, 1e-12);
+  EXPECT_TRUE(p.position(0.0).isApprox(Eigen::Vector2d(0, -4)));
+  EXPECT_NEAR((p.position(1.0) - Eigen::Vector2d(1.4, -4)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR((p.position(4.0) - Eigen::Vector2d(4, -5.6)).norm(), 0.0, 1e-12);  // 5.6 m: round the corner
+  EXPECT_NEAR((p.position(16.0 / 1.4 + 1.0) - p.position(1.0)).norm(), 0.0, 1e-9);  // periodic
+  // The ground-truth queries follow the person.
+  const double t = 2.0;
+  const Eigen::Vector2d xy = p.position(t);
+  EXPECT_TRUE(w.occupied(Vector3d(xy.x(), xy.y(), 1.0), t));
+  EXPECT_FALSE(w.occupied(Vector3d(xy.x(), xy.y(), 1.0), t + 3.0));
+  EXPECT_NEAR(w.distance_to_nearest_surface(Vector3d(xy.x() + 1.0, xy.y(), 1.0), t), 0.75, 1e-9);
+}
+
+TEST(World, OccupancyAndDistanceQueriesMatchGeometry) {
+  const World w = World::parse(kSimpleWorld, "simple.yaml");
+  EXPECT_TRUE(w.occupied(Vector3d(5, 0, 1)));
+  EXPECT_FALSE(w.occupied(Vector3d(3.9, 0, 1)));
+  EXPECT_TRUE(w.occupied(Vector3d(20, 20, -0.1)));  // below ground
+  EXPECT_NEAR(w.distance_to_nearest_surface(Vector3d(2, 0, 1)), 1.0, 1e-12);  // cube face at x = 4 vs ground 1.0
+  EXPECT_NEAR(w.distance_to_nearest_surface(Vector3d(2, 0, 1.5)), 1.5, 1e-12);
+  EXPECT_NEAR(w.distance_to_nearest_surface(Vector3d(5, 0, 1.5)), 0.5, 1e-12);  // inside: to the top face
+  EXPECT_NEAR(w.signed_distance(Vector3d(5, 0, 1.5)), -0.5, 1e-12);
+  EXPECT_NEAR(w.distance_to_nearest_surface(Vector3d(0, 8, 5.5)), 1.5, 1e-9);  // above the crown (top at 4)
+  const auto hit = w.raycast(Vector3d(0, 0, 1), Vector3d(1, 0, 0));
+  ASSERT_TRUE(hit.has_value());
+  EXPECT_NEAR(*hit, 4.0, 1e-12);
+  const auto ground = w.raycast(Vector3d(0, 0, 2), Vector3d(0, 0, -1));
+  ASSERT_TRUE(ground.has_value());
+  EXPECT_NEAR(*ground, 2.0, 1e-12);
+  EXPECT_FALSE(w.raycast(Vector3d(0, 0, 1), Vector3d(0, 0, 1)).has_value());
+}
+
+TEST(ShippedWorlds, AllLoadWithTheirTrajectories) {
+  const std::vector<std::string> names = shipped_worlds();
+  for (const char* required :
+       {"experiment1", "experiment2", "four_trees", "iron_tank", "moving_people", "urban_canyon", "loop_course"})
+    EXPECT_NE(std::find(names.begin(), names.end(), required), names.end()) << required;
+  for (const std::string& name : names) {
+    const World w = World::load(resolve_world_path(name));
+    EXPECT_GE(w.trajectory().waypoints.size(), 2u) << name;
+    EXPECT_GT(w.static_primitives().size(), 0u) << name;
+    // The suggested start and goal are free.
+    EXPECT_FALSE(w.occupied(w.start())) << name;
+    EXPECT_FALSE(w.occupied(w.goal())) << name;
+    const ScriptedTrajectory traj(w.trajectory());
+    for (double t = 0; t < traj.duration(); t += 0.25)
+      EXPECT_GT(obstacle_distance(w, traj.position(t), t), 0.3) << name << " trajectory collides at t=" << t;
+  }
+}
+
+TEST(ShippedWorlds, ThesisGoalsReachableWithClearance) {
+  for (const char* name : {"experiment1", "experiment2"}) {
+    const World w = World::load(resolve_world_path(name));
+    EXPECT_GE(obstacle_distance(w, w.goal()), 1.4) << name;
+    EXPECT_TRUE(reachable(w, w.start(), w.goal(), 1.4, 0.5)) << name;
+  }
+  const World e1 = World::load(resolve_world_path("experiment1"));
+  EXPECT_TRUE(e1.start().isApprox(Vector3d(1, 1, 0.5)));
+  EXPECT_TRUE(e1.goal().isApprox(Vector3d(19, 9, 5.5)));
+  const World e2 = World::load(resolve_world_path("experiment2"));
+  EXPECT_TRUE(e2.goal().isApprox(Vector3d(17, 9, 6.5)));
+}
+
+TEST(ShippedWorlds, UrbanCanyonGapAndLoopLength) {
+  const World canyon = World::load(resolve_world_path("urban_canyon"));
+  EXPECT_TRUE(reachable(canyon, canyon.start(), canyon.goal(), 1.4, 0.5));
+  // The narrow gap is blocked for a 2.0 m clearance vehicle but not for 1.4 m (>= 3.5 m wide).
+  EXPECT_FALSE(reachable(canyon, canyon.start(), canyon.goal(), 2.2, 0.5));
+  const World loop = World::load(resolve_world_path("loop_course"));
+  ASSERT_TRUE(loop.trajectory().loop);
+  EXPECT_GE(ScriptedTrajectory(loop.trajectory()).length(), 150.0);
+  const World people = World::load(resolve_world_path("moving_people"));
+  EXPECT_EQ(people.people().size(), 2u);
+  bool textureless = false;
+  for (const Primitive& p : people.static_primitives())
+    textureless |= people.materials()[p.material].pattern == TexturePattern::kUniform;
+  EXPECT_TRUE(textureless);
+}
