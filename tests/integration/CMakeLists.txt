@@ -13,3 +13,7 @@ add_dependencies(integration_runtime_test kestrel kestrel_c_listener)
 # no Kestrel runtime, no C++. It proves a ground station needs nothing but idl/.
 add_executable(kestrel_c_listener c_listener.c)
 target_link_libraries(kestrel_c_listener PRIVATE kestrel_msgs CycloneDDS::ddsc)
+
+if(TARGET kestrel_mcap)
+  kestrel_test(ros2_wire_test SOURCES ros2_wire_test.cpp DEPS kestrel_rt kestrel_mcap)
+endif()

@@ -143,6 +143,23 @@ TEST(EurocReal, RawCalibrationRectifiesConsistently) {
   }
 }
 
+TEST(EurocReal, RawCalibrationSurvivesCalibYamlRoundTrip) {
+  KESTREL_REQUIRE_EUROC();
+  EurocSource source(kEurocDir);
+  TempDir tmp;
+  source.calibration().save(tmp / "raw_calib.yaml");
+  const StereoCalibration back = StereoCalibration::load(tmp / "raw_calib.yaml");
+  const StereoCalibration& c = source.calibration();
+  EXPECT_TRUE(back.has_raw);
+  EXPECT_FALSE(back.rectified);
+  EXPECT_NEAR(back.baseline_m, c.baseline_m, 1e-9);
+  for (int i = 0; i < 9; ++i) EXPECT_NEAR(back.right.K[i], c.right.K[i], 1e-9);
+  for (int i = 0; i < 12; ++i) EXPECT_NEAR(back.right.P[i], c.right.P[i], 1e-6);
+  ASSERT_EQ(back.left.D.size(), 4u);
+  EXPECT_NEAR(back.left.D[0], c.left.D[0], 1e-12);
+  EXPECT_NEAR(back.T_left_to_right[0], c.T_left_to_right[0], 1e-12);
+}
+
 TEST(EurocReal, GroundTruthFromTumFileSpansTheImages) {
   KESTREL_REQUIRE_EUROC();
   EurocOptions o;
