@@ -20,4 +20,5 @@ kestrel_test(datasets_test
     test/bad_input_test.cpp
     test/playback_clock_test.cpp
     test/euroc_writer_test.cpp
-  DEPS kestrel_datasets)
+    test/cli_test.cpp
+  DEPS kestrel_datasets nlohmann_json::nlohmann_json)
