@@ -4,7 +4,7 @@ set -eu
 PKGS="build-essential cmake ninja-build ccache pkg-config git \
   cyclonedds-dev cyclonedds-tools libcycloneddsidl0 \
   libopencv-dev liboctomap-dev libeigen3-dev libceres-dev libyaml-cpp-dev \
-  libgtest-dev libgmock-dev libembree-dev libzstd-dev \
+  libgtest-dev libgmock-dev libembree-dev libzstd-dev libompl-dev \
   chromium \
   libwebsocketpp-dev libasio-dev nlohmann-json3-dev openssl iproute2 procps"
 SUDO=""
