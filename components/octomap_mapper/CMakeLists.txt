@@ -7,7 +7,13 @@ kestrel_library(kestrel_octomap_mapper
        nlohmann_json::nlohmann_json Threads::Threads)
 target_include_directories(kestrel_octomap_mapper PUBLIC ${OCTOMAP_INCLUDE_DIRS})
 
+kestrel_plugin(kestrel_octomap_mapper_cli
+  SOURCES src/cli/map_commands.cpp src/cli/bench_map_command.cpp
+  DEPS kestrel_octomap_mapper opencv_imgcodecs)
 
+# Split so each test executable stays well under a minute on the loaded 2-core machine.
+kestrel_test(octomap_mapper_integrator_test SOURCES test/fast_integrator_test.cpp DEPS kestrel_octomap_mapper)
+kestrel_test(octomap_mapper_stereo_test SOURCES test/fast_integrator_stereo_test.cpp DEPS kestrel_octomap_mapper)
 kestrel_test(octomap_mapper_test
-  SOURCES test/fast_integrator_test.cpp
+  SOURCES test/delta_test.cpp test/map_io_test.cpp test/mapper_test.cpp
   DEPS kestrel_octomap_mapper)

@@ -20,6 +20,13 @@
 #include <stdexcept>
 #include <thread>
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+#include <ctime>
+#include <cstdio>
+#include <cstdlib>
+
 namespace kestrel::octomap_mapper {
 namespace {
 
@@ -188,6 +195,208 @@ void trace_ray(const octomap::OcTree& tree, const point3d& origin, const OcTreeK
     sink->add_free(current);
   }
 }
+
+inline uint64_t pack_key(const OcTreeKey& k) {
+  return uint64_t{k[0]} | (uint64_t{k[1]} << 16) | (uint64_t{k[2]} << 32);
+}
+
+/// Per-frame constants of the dense tracer.
+struct DenseTracer {
+  const octomap::OcTree* tree;
+  point3d origin;
+  OcTreeKey key_origin;
+  uint64_t packed_origin;
+  int64_t origin_index;
+  int64_t stride[3];
+  double resolution;
+};
+
+/// State of one ray in the dense tracer (see trace_dense).
+struct Lane {
+  double t0, t1, t2, d0, d1, d2;
+  uint64_t packed, packed_end;
+  int64_t idx;
+  int64_t dk[3], di[3];
+  float length;
+  int guard;
+  size_t ray;
+};
+
+/// Sets up a lane with the same initialisation arithmetic as computeRayKeys and marks the origin
+/// key. Returns false when the ray has no free keys (origin and end in the same voxel).
+bool init_lane(const DenseTracer& c, const point3d& end, const OcTreeKey& key_end, uint64_t* bits, Lane* L) {
+  if (c.key_origin == key_end) return false;
+  bits[c.origin_index >> 6] |= uint64_t{1} << (c.origin_index & 63);
+  point3d direction = end - c.origin;
+  L->length = static_cast<float>(direction.norm());
+  direction /= L->length;
+  double t[3], dt[3];
+  L->guard = 8;
+  for (int i = 0; i < 3; ++i) {
+    const float d = direction(i);
+    const int step = d > 0.0f ? 1 : (d < 0.0f ? -1 : 0);
+    if (step != 0) {
+      double border = c.tree->keyToCoord(c.key_origin[i]);
+      border += static_cast<float>(step * c.resolution * 0.5);
+      t[i] = (border - c.origin(i)) / d;
+      dt[i] = c.resolution / std::fabs(d);
+    } else {
+      t[i] = std::numeric_limits<double>::max();
+      dt[i] = std::numeric_limits<double>::max();
+    }
+    L->dk[i] = static_cast<int64_t>(step) * (int64_t{1} << (16 * i));
+    L->di[i] = static_cast<int64_t>(step) * c.stride[i];
+    L->guard += std::abs(static_cast<int>(key_end[i]) - static_cast<int>(c.key_origin[i]));
+  }
+  L->t0 = t[0];
+  L->t1 = t[1];
+  L->t2 = t[2];
+  L->d0 = dt[0];
+  L->d1 = dt[1];
+  L->d2 = dt[2];
+  L->packed = c.packed_origin;
+  L->packed_end = pack_key(key_end);
+  L->idx = c.origin_index;
+  return true;
+}
+
+enum class StepResult { kContinue, kDone, kRunaway };
+
+/// One DDA step of computeRayKeys: the axis with the smallest t_max advances (same tie-breaking),
+/// keys are packed in one integer (one compare for the end test) and the bitmap index moves
+/// incrementally. Axes that do not step get an exact + 0.0, so every t_max sees the same sequence
+/// of double additions as in OctoMap.
+inline StepResult step_lane(Lane& L, uint64_t* bits) {
+  const int a = L.t0 < L.t1, b = L.t0 < L.t2, e = L.t1 < L.t2;
+  const int s0 = a & b;
+  const int s1 = (a ^ 1) & e;
+  const int s2 = (s0 | s1) ^ 1;
+  const int dim = s1 + 2 * s2;
+  L.t0 += L.d0 * s0;
+  L.t1 += L.d1 * s1;
+  L.t2 += L.d2 * s2;
+  L.packed += static_cast<uint64_t>(L.dk[dim]);
+  L.idx += L.di[dim];
+  if (L.packed == L.packed_end) return StepResult::kDone;
+  if (std::min(std::min(L.t0, L.t1), L.t2) > L.length) return StepResult::kDone;
+  if (--L.guard < 0) return StepResult::kRunaway;
+  bits[L.idx >> 6] |= uint64_t{1} << (L.idx & 63);
+  return StepResult::kContinue;
+}
+
+#if defined(__x86_64__) || defined(__i386__)
+#define KESTREL_MAP_HAVE_AVX2_KERNEL 1
+/// Four rays per AVX2 register, the same DDA per lane: masks replace the axis branch, the
+/// non-stepping axes add an exact 0.0 (so every lane's t_max sequence equals OctoMap's), and the
+/// packed key / bitmap index of each lane advance by masked 64-bit adds. Lanes that finish take the
+/// next ray. `next_ray` hands out ray indices (through the same checks as the scalar path).
+template <typename NextRay, typename Runaway>
+__attribute__((target("avx2"))) void trace_lanes_avx2(uint64_t* bits, uint64_t scratch_index, NextRay&& next_ray,
+                                                      Runaway&& runaway) {
+  alignas(32) double t[3][4], d[3][4], len[4];
+  alignas(32) int64_t packed[4], packed_end[4], idx[4], dk[3][4], di[3][4], guard[4];
+  size_t ray_of[4];
+  bool active[4];
+  auto park = [&](int l) {  // an idle lane never finishes and writes to a scratch word
+    for (int i = 0; i < 3; ++i) {
+      t[i][l] = 1.0;
+      d[i][l] = 0.0;
+      dk[i][l] = 0;
+      di[i][l] = 0;
+    }
+    len[l] = std::numeric_limits<double>::infinity();
+    packed[l] = 0;
+    packed_end[l] = -1;
+    idx[l] = static_cast<int64_t>(scratch_index);
+    guard[l] = std::numeric_limits<int64_t>::max();
+    active[l] = false;
+  };
+  auto load = [&](int l) {
+    Lane L;
+    size_t ray;
+    if (!next_ray(&L, &ray)) {
+      park(l);
+      return;
+    }
+    t[0][l] = L.t0; t[1][l] = L.t1; t[2][l] = L.t2;
+    d[0][l] = L.d0; d[1][l] = L.d1; d[2][l] = L.d2;
+    for (int i = 0; i < 3; ++i) {
+      dk[i][l] = L.dk[i];
+      di[i][l] = L.di[i];
+    }
+    len[l] = static_cast<double>(L.length);
+    packed[l] = static_cast<int64_t>(L.packed);
+    packed_end[l] = static_cast<int64_t>(L.packed_end);
+    idx[l] = L.idx;
+    guard[l] = L.guard;
+    ray_of[l] = ray;
+    active[l] = true;
+  };
+  for (int l = 0; l < 4; ++l) load(l);
+  for (;;) {
+    if (!active[0] && !active[1] && !active[2] && !active[3]) return;
+    __m256d t0 = _mm256_load_pd(t[0]), t1 = _mm256_load_pd(t[1]), t2 = _mm256_load_pd(t[2]);
+    const __m256d d0 = _mm256_load_pd(d[0]), d1 = _mm256_load_pd(d[1]), d2 = _mm256_load_pd(d[2]);
+    const __m256d L = _mm256_load_pd(len);
+    __m256i pk = _mm256_load_si256(reinterpret_cast<const __m256i*>(packed));
+    const __m256i pe = _mm256_load_si256(reinterpret_cast<const __m256i*>(packed_end));
+    __m256i ix = _mm256_load_si256(reinterpret_cast<const __m256i*>(idx));
+    __m256i gd = _mm256_load_si256(reinterpret_cast<const __m256i*>(guard));
+    const __m256i k0 = _mm256_load_si256(reinterpret_cast<const __m256i*>(dk[0]));
+    const __m256i k1 = _mm256_load_si256(reinterpret_cast<const __m256i*>(dk[1]));
+    const __m256i k2 = _mm256_load_si256(reinterpret_cast<const __m256i*>(dk[2]));
+    const __m256i i0 = _mm256_load_si256(reinterpret_cast<const __m256i*>(di[0]));
+    const __m256i i1 = _mm256_load_si256(reinterpret_cast<const __m256i*>(di[1]));
+    const __m256i i2 = _mm256_load_si256(reinterpret_cast<const __m256i*>(di[2]));
+    const __m256i one = _mm256_set1_epi64x(1);
+    const __m256i zero = _mm256_setzero_si256();
+    int finished;
+    alignas(32) int64_t out_idx[4];
+    for (;;) {
+      const __m256d a = _mm256_cmp_pd(t0, t1, _CMP_LT_OQ);
+      const __m256d b = _mm256_cmp_pd(t0, t2, _CMP_LT_OQ);
+      const __m256d e = _mm256_cmp_pd(t1, t2, _CMP_LT_OQ);
+      const __m256d s0 = _mm256_and_pd(a, b);
+      const __m256d s1 = _mm256_andnot_pd(a, e);
+      const __m256d s2 = _mm256_andnot_pd(_mm256_or_pd(s0, s1), _mm256_castsi256_pd(_mm256_set1_epi64x(-1)));
+      t0 = _mm256_add_pd(t0, _mm256_and_pd(d0, s0));
+      t1 = _mm256_add_pd(t1, _mm256_and_pd(d1, s1));
+      t2 = _mm256_add_pd(t2, _mm256_and_pd(d2, s2));
+      const __m256i m0 = _mm256_castpd_si256(s0), m1 = _mm256_castpd_si256(s1), m2 = _mm256_castpd_si256(s2);
+      pk = _mm256_add_epi64(pk, _mm256_or_si256(_mm256_or_si256(_mm256_and_si256(k0, m0), _mm256_and_si256(k1, m1)),
+                                                _mm256_and_si256(k2, m2)));
+      ix = _mm256_add_epi64(ix, _mm256_or_si256(_mm256_or_si256(_mm256_and_si256(i0, m0), _mm256_and_si256(i1, m1)),
+                                                _mm256_and_si256(i2, m2)));
+      gd = _mm256_sub_epi64(gd, one);
+      const __m256d travelled = _mm256_min_pd(_mm256_min_pd(t0, t1), t2);
+      const __m256i done = _mm256_or_si256(
+          _mm256_or_si256(_mm256_cmpeq_epi64(pk, pe), _mm256_castpd_si256(_mm256_cmp_pd(travelled, L, _CMP_GT_OQ))),
+          _mm256_cmpgt_epi64(zero, gd));
+      finished = _mm256_movemask_pd(_mm256_castsi256_pd(done));
+      _mm256_store_si256(reinterpret_cast<__m256i*>(out_idx), ix);
+      if (finished) break;
+      for (int l = 0; l < 4; ++l) bits[out_idx[l] >> 6] |= uint64_t{1} << (out_idx[l] & 63);
+    }
+    _mm256_store_pd(t[0], t0);
+    _mm256_store_pd(t[1], t1);
+    _mm256_store_pd(t[2], t2);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(packed), pk);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(idx), ix);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(guard), gd);
+    for (int l = 0; l < 4; ++l) {
+      if (!(finished & (1 << l))) {
+        bits[out_idx[l] >> 6] |= uint64_t{1} << (out_idx[l] & 63);
+        continue;
+      }
+      if (!active[l]) continue;  // cannot happen for a parked lane; kept for safety
+      const bool hit_end = packed[l] == packed_end[l];
+      const bool too_long = std::min(std::min(t[0][l], t[1][l]), t[2][l]) > len[l];
+      if (!hit_end && !too_long) runaway(ray_of[l]);  // guard tripped: checked tracer redoes it
+      load(l);
+    }
+  }
+}
+#endif
 
 /// Builds the rays of a frame exactly as OccupancyOcTreeBase::computeUpdate decides them.
 void build_rays(const std::vector<point3d>& points, const std::vector<point3d>& free_ends,
@@ -385,6 +594,15 @@ void radix_sort(std::vector<Item>* items) {
   }
 }
 
+bool avx2_available() {
+#ifdef KESTREL_MAP_HAVE_AVX2_KERNEL
+  static const bool ok = __builtin_cpu_supports("avx2");
+  return ok;
+#else
+  return false;
+#endif
+}
+
 }  // namespace
 
 uint64_t morton_code(const OcTreeKey& key) {
@@ -411,6 +629,13 @@ IntegrationStats FastIntegrator::insert(octomap::OcTree& tree, const std::vector
   build_rays(points, free_ray_ends, origin, options_.max_range, &rays);
   const KeyBox box = compute_box(tree, rays, key_origin);
 
+  DenseTracer tracer{&tree, origin, key_origin, pack_key(key_origin), 0, {1, box.n[0], int64_t{box.n[0]} * box.n[1]},
+                     tree.getResolution()};
+  if (box.dense)
+    tracer.origin_index = (int64_t{key_origin[2]} - box.lo[2]) * tracer.stride[2] +
+                          (int64_t{key_origin[1]} - box.lo[1]) * tracer.stride[1] + (key_origin[0] - box.lo[0]);
+  const bool use_avx2 = avx2_available() && !options_.force_scalar;
+  stats.kernel = use_avx2 && box.dense ? "avx2" : "scalar";
   // Trace rays in parallel chunks, one sink per worker.
   const int threads = rays.size() < 4096 ? 1 : options_.threads;
   stats.threads_used = threads;
@@ -418,13 +643,72 @@ IntegrationStats FastIntegrator::insert(octomap::OcTree& tree, const std::vector
   auto work = [&](int t) {
     KeySink& sink = sinks[t];
     sink.reset(box);
+    // One spare word past the bitmap: parked AVX2 lanes write there.
+    const uint64_t scratch_index = sink.free_bits.size() * 64;
+    sink.free_bits.push_back(0);
     const size_t begin = rays.size() * t / threads;
     const size_t end = rays.size() * (t + 1) / threads;
-    OcTreeKey k;
-    for (size_t i = begin; i < end; ++i) {
-      const Ray& r = rays[i];
-      trace_ray(tree, origin, key_origin, r.end, &sink);
-      if (r.occupied_end && tree.coordToKeyChecked(r.end, k)) sink.add_occupied(k);
+    uint64_t* bits = sink.free_bits.data();
+    // Several rays advance in lock-step (each with its own state) so that the out-of-order core
+    // overlaps their dependency chains; a lane that finishes takes the next ray.
+    constexpr int kLanes = 4;
+    Lane lanes[kLanes];
+    bool active[kLanes] = {false, false, false, false};
+    size_t next = begin;
+    auto refill = [&](int l) {
+      OcTreeKey k;
+      while (next < end) {
+        const size_t i = next++;
+        const Ray& r = rays[i];
+        if (!tree.coordToKeyChecked(r.end, k)) continue;  // OctoMap skips such rays entirely
+        if (r.occupied_end) sink.add_occupied(k);
+        if (!box.dense) {
+          trace_ray(tree, origin, key_origin, r.end, &sink);
+          continue;
+        }
+        if (init_lane(tracer, r.end, k, bits, &lanes[l])) {
+          lanes[l].ray = i;
+          active[l] = true;
+          return;
+        }
+      }
+      active[l] = false;
+    };
+#ifdef KESTREL_MAP_HAVE_AVX2_KERNEL
+    if (use_avx2 && box.dense) {
+      auto next_ray = [&](Lane* L, size_t* ray) {
+        OcTreeKey k;
+        while (next < end) {
+          const size_t i = next++;
+          const Ray& r = rays[i];
+          if (!tree.coordToKeyChecked(r.end, k)) continue;
+          if (r.occupied_end) sink.add_occupied(k);
+          if (init_lane(tracer, r.end, k, bits, L)) {
+            *ray = i;
+            return true;
+          }
+        }
+        return false;
+      };
+      auto runaway = [&](size_t i) { trace_ray(tree, origin, key_origin, rays[i].end, &sink); };
+      trace_lanes_avx2(bits, scratch_index, next_ray, runaway);
+      return;
+    }
+#endif
+    int n_active = 0;
+    for (int l = 0; l < kLanes; ++l) {
+      refill(l);
+      n_active += active[l];
+    }
+    while (n_active > 0) {
+      for (int l = 0; l < kLanes; ++l) {
+        if (!active[l]) continue;
+        const StepResult res = step_lane(lanes[l], bits);
+        if (res == StepResult::kContinue) continue;
+        if (res == StepResult::kRunaway) trace_ray(tree, origin, key_origin, rays[lanes[l].ray].end, &sink);
+        refill(l);
+        if (!active[l]) --n_active;
+      }
     }
   };
   std::vector<std::thread> pool;
@@ -432,6 +716,7 @@ IntegrationStats FastIntegrator::insert(octomap::OcTree& tree, const std::vector
   work(0);
   for (auto& th : pool) th.join();
 
+  for (KeySink& sink : sinks) sink.free_bits.pop_back();  // the AVX2 scratch word
   // Merge: OR the bitmaps, then occupied wins over free.
   KeySink& merged = sinks[0];
   for (int t = 1; t < threads; ++t) {

@@ -191,7 +191,7 @@ bool Mapper::rebuild_running() const { return rebuild_active_ && !rebuild_done_;
 
 std::optional<OctreeDelta> Mapper::poll_rebuild() {
   if (!rebuild_active_ || !rebuild_done_) return std::nullopt;
-  rebuild_thread_.join();
+  if (rebuild_thread_.joinable()) rebuild_thread_.join();
   rebuild_active_ = false;
   for (int64_t id : inserted_during_rebuild_) {
     auto it = keyframes_.find(id);

@@ -39,6 +39,8 @@ struct IntegratorOptions {
   /// crossed by a free ray this frame: it makes moving objects disappear within a couple of frames.
   /// 0 = plain OctoMap behaviour (the result is then identical to insertPointCloud). Log-odds, <= 0.
   float dynamic_clear_log_odds = 0.0f;
+  /// Use the portable scalar ray kernel even where the AVX2 kernel could run (benchmarks, tests).
+  bool force_scalar = false;
 };
 
 /// Statistics of one integration.
@@ -50,6 +52,7 @@ struct IntegrationStats {
   size_t skipped_keys = 0;    ///< updates skipped because the voxel already sat at the clamping bound
   size_t overflow_keys = 0;   ///< keys outside the dense bitmap (handled by sort+unique)
   int threads_used = 1;
+  const char* kernel = "scalar";  ///< ray kernel that ran: "avx2" (runtime-dispatched) or "scalar"
 };
 
 class FastIntegrator {

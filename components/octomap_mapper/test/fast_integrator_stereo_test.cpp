@@ -1,0 +1,102 @@
+// Fast insertion on stereo-like frames with free rays, change records, dynamic clearing.
+#include "kestrel/octomap_mapper/fast_integrator.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "test_util.h"
+
+namespace kestrel::octomap_mapper {
+namespace {
+
+using testing::frame_in_map;
+using testing::make_tree;
+using testing::octomap_insert;
+using testing::random_cloud;
+
+IntegratorOptions exact_options(double max_range, int threads, bool scalar = false) {
+  IntegratorOptions o;
+  o.force_scalar = scalar;
+  o.max_range = max_range;
+  o.threads = threads;
+  o.dynamic_clear_log_odds = 0.0f;
+  return o;
+}
+
+TEST(FastIntegrator, StereoLikeFramesWithFreeRaysMatchOctoMap) {
+  const SyntheticScene scene = SyntheticScene::room();
+  PinholeCamera cam;
+  cam.stride = 2;  // 320x240 rays per frame keeps OctoMap's reference fast enough for a unit test
+  cam.disparity_sigma = 0.3;
+  auto reference = make_tree();
+  auto fast = make_tree();
+  auto scalar = make_tree();
+  FastIntegrator integrator(exact_options(7.0, 2));
+  FastIntegrator scalar_integrator(exact_options(7.0, 2, /*scalar=*/true));
+  const auto poses = testing::room_trajectory(5);
+  size_t free_rays = 0;
+  for (size_t i = 0; i < poses.size(); ++i) {
+    const auto f = frame_in_map(scene.render(cam, poses[i], 7 + static_cast<uint32_t>(i)), poses[i], 7.0);
+    free_rays += f.free_ends.size();
+    octomap_insert(*reference, f, 7.0);
+    const auto stats = integrator.insert(*fast, f.points, f.origin, f.free_ends);
+    EXPECT_STREQ(scalar_integrator.insert(*scalar, f.points, f.origin, f.free_ends).kernel, "scalar");
+    if (i == 0) std::printf("ray kernel: %s\n", stats.kernel);
+    std::string why;
+    ASSERT_TRUE(trees_identical(*reference, *fast, &why)) << "frame " << i << ": " << why;
+    ASSERT_TRUE(trees_identical(*reference, *scalar, &why)) << "scalar kernel, frame " << i << ": " << why;
+  }
+  EXPECT_GT(free_rays, 1000u);  // the textureless wall and far pixels gave free rays
+}
+
+TEST(FastIntegrator, ChangedRecordsReproduceTheTree) {
+  std::mt19937 rng(3);
+  auto fast = make_tree();
+  auto replica = make_tree();
+  FastIntegrator integrator(exact_options(7.0, 2));
+  size_t pruned_records = 0;
+  for (int frame = 0; frame < 8; ++frame) {
+    const octomap::point3d origin(0.2f * (frame % 2), 0.0f, 1.0f);
+    const auto pts = random_cloud(rng, origin, 5000, 7.0);
+    std::vector<LeafRecord> changed;
+    integrator.insert(*fast, pts, origin, {}, &changed);
+    for (const auto& r : changed) pruned_records += r.depth < 16;
+    apply_leaf_records(*replica, changed);
+    std::string why;
+    ASSERT_TRUE(trees_identical(*fast, *replica, &why)) << "frame " << frame << ": " << why;
+  }
+  EXPECT_GT(pruned_records, 0u);  // pruned parents travelled as depth < 16 records
+}
+
+TEST(FastIntegrator, DynamicClearingDiffersOnlyWhenEnabled) {
+  // A wall seen many times, then the same rays pass through it (wall gone): with dynamic clearing the
+  // wall voxels are free after 2 frames; with plain OctoMap rules they stay occupied.
+  std::vector<octomap::point3d> wall;
+  for (int y = -10; y <= 10; ++y)
+    for (int z = -5; z <= 5; ++z) {
+      wall.emplace_back(3.0f, 0.1f * y + 0.05f, 1.0f + 0.1f * z + 0.05f);
+    }
+  const octomap::point3d origin(0.05f, 0.05f, 1.05f);
+  IntegratorOptions dyn = exact_options(7.0, 1);
+  dyn.dynamic_clear_log_odds = -2.0f;
+  for (bool dynamic : {false, true}) {
+    auto tree = make_tree();
+    FastIntegrator integrator(dynamic ? dyn : exact_options(7.0, 1));
+    for (int i = 0; i < 10; ++i) integrator.insert(*tree, wall, origin);
+    ASSERT_TRUE(tree->isNodeOccupied(tree->search(wall[60])));
+    // Wall removed: rays through the former wall positions now end far away.
+    std::vector<octomap::point3d> through;
+    for (const auto& p : wall) through.push_back(origin + (p - origin) * 10.0f);
+    for (int i = 0; i < 2; ++i) integrator.insert(*tree, {}, origin, through);
+    size_t still = 0;
+    for (const auto& p : wall) still += tree->isNodeOccupied(tree->search(p));
+    if (dynamic)
+      EXPECT_EQ(still, 0u);
+    else
+      EXPECT_GT(still, wall.size() / 2);
+  }
+}
+
+}  // namespace
+}  // namespace kestrel::octomap_mapper
