@@ -7,7 +7,7 @@ kestrel_library(kestrel_mcap
   DEPS kestrel_common PkgConfig::KESTREL_ZSTD)
 
 kestrel_plugin(kestrel_mcap_cli
-  SOURCES src/cli/mcap_command.cpp
+  SOURCES src/cli/mcap_command.cpp src/cli/mcap_bench.cpp
   DEPS kestrel_mcap nlohmann_json::nlohmann_json)
 
 kestrel_test(mcap_test SOURCES test/mcap_test.cpp DEPS kestrel_mcap)
