@@ -22,3 +22,9 @@ file(GLOB KESTREL_STEREO_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tes
 if(KESTREL_STEREO_TESTS)
   kestrel_test(stereo_depth_test SOURCES ${KESTREL_STEREO_TESTS} DEPS kestrel_stereo_depth)
 endif()
+
+# Needs the EuRoC reader of components/datasets (built when that folder is in the build).
+if(TARGET kestrel_datasets)
+  kestrel_test(stereo_depth_euroc_test SOURCES test/euroc/euroc_rectify_test.cpp
+               DEPS kestrel_stereo_depth kestrel_datasets)
+endif()

@@ -58,7 +58,7 @@ void DisparityOptions::validate() const {
   }
   if (sgm_paths != 4 && sgm_paths != 8) fail("sgm_paths", "must be 4 or 8");
   if (p1 <= 0 || p2 <= p1 || p2 > 190) fail("p1/p2", "need 0 < p1 < p2 <= 190");
-  if (uniqueness_ratio < 0 || uniqueness_ratio > 100) fail("uniqueness_ratio", "must be in [0, 100]");
+  if (uniqueness_ratio < -1 || uniqueness_ratio > 100) fail("uniqueness_ratio", "must be -1 (auto) or in [0, 100]");
   if (lr_max_diff < 0) fail("lr_max_diff", "must be >= 0");
   if (speckle_window < 0) fail("speckle_window", "must be >= 0");
   if (!(speckle_range >= 0.0f)) fail("speckle_range", "must be >= 0");
@@ -144,7 +144,7 @@ detail::SelectParams select_params(const DisparityOptions& o, int W, int margin)
   p.margin = margin;
   p.x_begin = margin;
   p.x_end = W - margin;
-  p.uniqueness = o.uniqueness_ratio;
+  p.uniqueness = o.effective_uniqueness();
   p.subpixel = o.subpixel;
   p.lr_check = o.lr_check;
   p.lr_max_diff = o.lr_max_diff;

@@ -537,29 +537,15 @@ __attribute__((target("avx2"))) void select_pixel_avx2(const uint16_t* c_in, int
   }
   const __m256i bias = _mm256_set1_epi16(static_cast<short>(0x8000));
 #define ld(q) _mm256_xor_si256(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(q)), bias)
+  // Pass 1: minimum and (independent of it) the right-image candidates.
   __m256i vmin = _mm256_set1_epi16(0x7FFF);
-  for (int k = 0; k < D; k += 16) vmin = _mm256_min_epi16(vmin, ld(c + k));
-  __m128i m = _mm_min_epi16(_mm256_castsi256_si128(vmin), _mm256_extracti128_si256(vmin, 1));
-  m = _mm_min_epi16(m, _mm_srli_si128(m, 8));
-  m = _mm_min_epi16(m, _mm_srli_si128(m, 4));
-  m = _mm_min_epi16(m, _mm_srli_si128(m, 2));
-  const int16_t best_b = static_cast<int16_t>(_mm_cvtsi128_si32(m) & 0xFFFF);
-  const uint16_t best = static_cast<uint16_t>(best_b ^ 0x8000);
-  const __m256i vbest = _mm256_set1_epi16(best_b);
-  int bk = 0;
+  uint16_t* rc = rcost + (p.W - 1 - x + p.min_d);
+  int16_t* rd = rdisp + (p.W - 1 - x + p.min_d);
+  const __m256i iota = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   for (int k = 0; k < D; k += 16) {
-    const unsigned mm = static_cast<unsigned>(_mm256_movemask_epi8(_mm256_cmpeq_epi16(ld(c + k), vbest)));
-    if (mm) {
-      bk = k + __builtin_ctz(mm) / 2;
-      break;
-    }
-  }
-  if (p.lr_check) {
-    uint16_t* rc = rcost + (p.W - 1 - x + p.min_d);
-    int16_t* rd = rdisp + (p.W - 1 - x + p.min_d);
-    const __m256i iota = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-    for (int k = 0; k < D; k += 16) {
-      const __m256i v = ld(c + k);
+    const __m256i v = ld(c + k);
+    vmin = _mm256_min_epi16(vmin, v);
+    if (p.lr_check) {
       __m256i* prc = reinterpret_cast<__m256i*>(rc + k);
       __m256i* prd = reinterpret_cast<__m256i*>(rd + k);
       const __m256i r = _mm256_xor_si256(_mm256_loadu_si256(prc), bias);
@@ -569,15 +555,34 @@ __attribute__((target("avx2"))) void select_pixel_avx2(const uint16_t* c_in, int
       _mm256_storeu_si256(prd, _mm256_blendv_epi8(_mm256_loadu_si256(prd), nk, gt));
     }
   }
-  if (p.uniqueness > 0) {
-    const int64_t thr = u16_threshold(best, p.uniqueness);
-    const __m256i vthr = _mm256_set1_epi16(static_cast<short>(static_cast<uint16_t>(thr) ^ 0x8000));
-    for (int k = 0; k < D; k += 16) {
-      unsigned mm = ~static_cast<unsigned>(_mm256_movemask_epi8(_mm256_cmpgt_epi16(ld(c + k), vthr)));
-      for (int n = bk - 1; n <= bk + 1; ++n)
-        if (n >= k && n < k + 16) mm &= ~(3u << (2 * (n - k)));
-      if (mm) return;
+  __m128i m = _mm_min_epi16(_mm256_castsi256_si128(vmin), _mm256_extracti128_si256(vmin, 1));
+  m = _mm_min_epi16(m, _mm_srli_si128(m, 8));
+  m = _mm_min_epi16(m, _mm_srli_si128(m, 4));
+  m = _mm_min_epi16(m, _mm_srli_si128(m, 2));
+  const int16_t best_b = static_cast<int16_t>(_mm_cvtsi128_si32(m) & 0xFFFF);
+  const uint16_t best = static_cast<uint16_t>(best_b ^ 0x8000);
+  const __m256i vbest = _mm256_set1_epi16(best_b);
+  // Pass 2: first index of the minimum and the candidates within the uniqueness margin.
+  const bool uniq = p.uniqueness > 0;
+  const __m256i vthr = _mm256_set1_epi16(
+      static_cast<short>(static_cast<uint16_t>(uniq ? u16_threshold(best, p.uniqueness) : 0) ^ 0x8000));
+  unsigned le[16];
+  int bk = -1, n_le = 0;
+  for (int k = 0, chunk = 0; k < D; k += 16, ++chunk) {
+    const __m256i v = ld(c + k);
+    if (bk < 0) {
+      const unsigned mm = static_cast<unsigned>(_mm256_movemask_epi8(_mm256_cmpeq_epi16(v, vbest)));
+      if (mm) bk = k + __builtin_ctz(mm) / 2;
     }
+    if (uniq) {
+      le[chunk] = ~static_cast<unsigned>(_mm256_movemask_epi8(_mm256_cmpgt_epi16(v, vthr)));
+      n_le += __builtin_popcount(le[chunk]) / 2;
+    }
+  }
+  if (uniq) {
+    for (int n = std::max(0, bk - 1); n <= std::min(D - 1, bk + 1); ++n)
+      n_le -= (le[n / 16] >> (2 * (n % 16))) & 1u;
+    if (n_le > 0) return;
   }
 #undef ld
   best_out[x] = static_cast<int16_t>(p.min_d + bk);

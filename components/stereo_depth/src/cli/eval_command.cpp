@@ -108,6 +108,10 @@ int run_eval(const std::vector<std::string>& argv) {
     j["gt"] = gp;
     j["width"] = left.cols;
     j["height"] = left.rows;
+    double gt_min = 0, gt_max = 0;
+    cv::Mat valid = gt == gt;  // false for NaN
+    cv::minMaxLoc(gt, &gt_min, &gt_max, nullptr, nullptr, valid);
+    j["gt_max_disparity"] = gt_max;
     j["min_disparity"] = o.min_disparity;
     j["max_disparity"] = o.max_disparity;
     j["simd"] = probe.simd_path();

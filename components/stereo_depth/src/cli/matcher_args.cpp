@@ -20,9 +20,9 @@ const char* matcher_usage() {
          "  --min-disp N (default 0)  --max-disp N (default 64; max-min a multiple of 16)\n"
          "  --block N        BM window side, odd (default 9)\n"
          "  --paths 4|8      SGM paths (default 8)   --cost census|bt (default census)\n"
-         "  --p1 N --p2 N    SGM penalties (default 10 / 120)\n"
-         "  --uniqueness N   percent (default 10; 0 = off)\n"
-         "  --no-lr          disable the left-right check  --lr-diff N (default 1 px)\n"
+         "  --p1 N --p2 N    SGM penalties (default 8 / 90)\n"
+         "  --uniqueness N   percent (default: 10 for BM, 0 for SGM; 0 = off)\n"
+         "  --no-lr          disable the left-right check  --lr-diff N (default 3 px)\n"
          "  --speckle N      max speckle size (default 100; 0 = off)  --speckle-range R (default 2 px)\n"
          "  --no-subpixel    --no-prefilter (BM SAD/SSD on raw intensity)\n"
          "  --threads 1|2    --scalar (portable kernels, no SIMD)\n";

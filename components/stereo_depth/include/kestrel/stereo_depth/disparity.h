@@ -43,17 +43,24 @@ struct DisparityOptions {
   /// SGM: 4 (horizontal + vertical) or 8 (plus diagonals) aggregation paths.
   int sgm_paths = 8;
   SgmCost sgm_cost = SgmCost::kCensus;
-  /// SGM smoothness penalties in cost units (census: Hamming distance 0..62; BT: grey
-  /// levels clipped at 62). Need 0 < P1 < P2 <= 190 (8-bit path costs).
-  int p1 = 10;
-  int p2 = 120;
+  /// SGM smoothness penalties in cost units (census: Hamming distance 0..31; BT: x-Sobel
+  /// levels clipped at 63). Need 0 < P1 < P2 <= 190 (8-bit path costs).
+  int p1 = 8;
+  int p2 = 90;
   /// A match is rejected when another disparity (not a neighbour of the best) costs at
-  /// most best * (1 + uniqueness_ratio / 100). 0 disables the test.
-  int uniqueness_ratio = 10;
+  /// most best * (1 + uniqueness_ratio / 100). 0 disables the test; -1 (default) picks the
+  /// method's default: 10 for BM, 0 for SGM (the aggregated SGM costs are already decisive
+  /// and the LR check removes what uniqueness would).
+  int uniqueness_ratio = -1;
   /// Left-right consistency: recompute the right image's disparities from the same costs and
   /// reject pixels where |d_left(u) - d_right(u - d)| > lr_max_diff px.
   bool lr_check = true;
-  int lr_max_diff = 1;
+  int lr_max_diff = 3;
+
+  /// uniqueness_ratio with -1 resolved for `method`.
+  int effective_uniqueness() const {
+    return uniqueness_ratio >= 0 ? uniqueness_ratio : (method == MatchMethod::kSgm ? 0 : 10);
+  }
   /// Speckle filter: 4-connected regions (neighbours within speckle_range px) smaller than
   /// speckle_window pixels are invalidated. speckle_window 0 disables it.
   int speckle_window = 100;
