@@ -393,6 +393,13 @@ uint8_t sgm_path_step_sse2(const uint8_t* c, const uint8_t* lp, uint8_t min_lp, 
   return hmin_epu8(vmin);
 }
 
+inline int16_t hmin_epi16(__m128i v) {
+  v = _mm_min_epi16(v, _mm_srli_si128(v, 8));
+  v = _mm_min_epi16(v, _mm_srli_si128(v, 4));
+  v = _mm_min_epi16(v, _mm_srli_si128(v, 2));
+  return static_cast<int16_t>(_mm_cvtsi128_si32(v) & 0xFFFF);
+}
+
 // 16-bit selection: signed compares on values biased by 0x8000.
 void select_pixel_sse2(const uint16_t* c_in, int x, int kmax, const SelectParams& p, uint16_t* rcost,
                        int16_t* rdisp, float* out, int16_t* best_out) {
@@ -408,10 +415,7 @@ void select_pixel_sse2(const uint16_t* c_in, int x, int kmax, const SelectParams
   __m128i vmin = _mm_set1_epi16(0x7FFF);
   for (int k = 0; k < D; k += 8)
     vmin = _mm_min_epi16(vmin, _mm_xor_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(c + k)), bias));
-  vmin = _mm_min_epi16(vmin, _mm_srli_si128(vmin, 8));
-  vmin = _mm_min_epi16(vmin, _mm_srli_si128(vmin, 4));
-  vmin = _mm_min_epi16(vmin, _mm_srli_si128(vmin, 2));
-  const int16_t best_b = static_cast<int16_t>(_mm_cvtsi128_si32(vmin) & 0xFFFF);
+  const int16_t best_b = hmin_epi16(vmin);
   const uint16_t best = static_cast<uint16_t>(best_b ^ 0x8000);
   const __m128i vbest = _mm_set1_epi16(best_b);
   int bk = 0;
@@ -555,11 +559,8 @@ __attribute__((target("avx2"))) void select_pixel_avx2(const uint16_t* c_in, int
       _mm256_storeu_si256(prd, _mm256_blendv_epi8(_mm256_loadu_si256(prd), nk, gt));
     }
   }
-  __m128i m = _mm_min_epi16(_mm256_castsi256_si128(vmin), _mm256_extracti128_si256(vmin, 1));
-  m = _mm_min_epi16(m, _mm_srli_si128(m, 8));
-  m = _mm_min_epi16(m, _mm_srli_si128(m, 4));
-  m = _mm_min_epi16(m, _mm_srli_si128(m, 2));
-  const int16_t best_b = static_cast<int16_t>(_mm_cvtsi128_si32(m) & 0xFFFF);
+  const int16_t best_b =
+      hmin_epi16(_mm_min_epi16(_mm256_castsi256_si128(vmin), _mm256_extracti128_si256(vmin, 1)));
   const uint16_t best = static_cast<uint16_t>(best_b ^ 0x8000);
   const __m256i vbest = _mm256_set1_epi16(best_b);
   // Pass 2: first index of the minimum and the candidates within the uniqueness margin.
