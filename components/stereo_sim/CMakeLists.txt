@@ -19,7 +19,9 @@ kestrel_plugin(kestrel_stereo_sim_cli
   SOURCES src/cli/sim_commands.cpp src/cli/bench_render_command.cpp
   DEPS kestrel_stereo_sim nlohmann_json::nlohmann_json)
 
+# Split in three executables so each stays well under a minute on the loaded machine.
 kestrel_test(stereo_sim_test
-  SOURCES test/primitives_test.cpp test/world_test.cpp test/renderer_test.cpp test/trajectory_test.cpp
-          test/sequence_test.cpp
+  SOURCES test/primitives_test.cpp test/world_test.cpp test/trajectory_test.cpp test/sequence_test.cpp
   DEPS kestrel_stereo_sim)
+kestrel_test(stereo_sim_render_test SOURCES test/renderer_test.cpp DEPS kestrel_stereo_sim)
+kestrel_test(stereo_sim_worlds_test SOURCES test/shipped_worlds_test.cpp DEPS kestrel_stereo_sim)

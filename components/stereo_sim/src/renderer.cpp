@@ -55,6 +55,7 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 struct GeometryData {
   const std::vector<Primitive>* prims = nullptr;
   unsigned geom_id = RTC_INVALID_GEOMETRY_ID;
+  int index_offset = 0;  ///< global primitive index of primID 0 (static first, then people)
 };
 
 void bounds_fn(const RTCBoundsFunctionArguments* args) {
@@ -77,7 +78,16 @@ struct TraceContext {
   RTCIntersectContext context;  // must be first: Embree hands back this pointer
   SurfaceHit* hits = nullptr;
   const Primitive** prims = nullptr;
+  int* index = nullptr;  ///< global index of the current nearest primitive (INT_MAX: none/ground)
 };
+
+/// Nearest-hit rule shared by all trace modes: smaller t wins; an exact tie goes to the
+/// lower global primitive index (the ground counts as last), so BVH order cannot matter.
+bool closer(const Primitive& prim, int index, const Vector3d& o, const Vector3d& d, double t_min, double best_t,
+            int best_index, SurfaceHit* hit) {
+  if (!intersect(prim, o, d, t_min, std::nextafter(best_t, INFINITY), hit)) return false;
+  return hit->t < best_t || index < best_index;
+}
 
 void intersect_fn(const RTCIntersectFunctionNArguments* args) {
   const auto* data = static_cast<const GeometryData*>(args->geometryUserPtr);
@@ -93,7 +103,8 @@ void intersect_fn(const RTCIntersectFunctionNArguments* args) {
     SurfaceHit h;
     // The exact (double) nearest hit so far bounds the search; Embree's float tfar is
     // kept rounded up so it never culls a candidate the double test would accept.
-    if (!intersect(prim, o, d, RTCRayN_tnear(ray, args->N, i), trace->hits[id].t, &h)) continue;
+    const int index = data->index_offset + static_cast<int>(args->primID);
+    if (!closer(prim, index, o, d, RTCRayN_tnear(ray, args->N, i), trace->hits[id].t, trace->index[id], &h)) continue;
     float tf = static_cast<float>(h.t);
     if (static_cast<double>(tf) < h.t) tf = std::nextafter(tf, INFINITY);
     RTCRayN_tfar(ray, args->N, i) = tf;
@@ -107,6 +118,7 @@ void intersect_fn(const RTCIntersectFunctionNArguments* args) {
     RTCHitN_instID(hit, args->N, i, 0) = args->context->instID[0];
     trace->hits[id] = h;
     trace->prims[id] = &prim;
+    trace->index[id] = index;
   }
 }
 
@@ -121,7 +133,8 @@ double gaussian(uint64_t seed, uint32_t camera, uint32_t pixel) {
   return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2);
 }
 
-uint8_t quantise(double value) { return static_cast<uint8_t>(std::clamp(std::lround(value), 0L, 255L)); }
+/// Round half up and clamp to [0, 255] (cheaper than lround; NaN cannot occur here).
+uint8_t quantise(double value) { return static_cast<uint8_t>(std::clamp(value, 0.0, 255.0) + 0.5); }
 
 }  // namespace
 
@@ -139,10 +152,11 @@ struct StereoRenderer::Impl {
     if (err != RTC_ERROR_NONE) throw std::runtime_error(std::string("Embree error ") + std::to_string(err) + " in " + what);
   }
 
-  RTCGeometry add_geometry(GeometryData* data, const std::vector<Primitive>* prims) {
+  RTCGeometry add_geometry(GeometryData* data, const std::vector<Primitive>* prims, int index_offset) {
     RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
     rtcSetGeometryUserPrimitiveCount(g, static_cast<unsigned>(prims->size()));
     data->prims = prims;
+    data->index_offset = index_offset;
     rtcSetGeometryUserData(g, data);
     rtcSetGeometryBoundsFunction(g, bounds_fn, nullptr);
     rtcSetGeometryIntersectFunction(g, intersect_fn);
@@ -170,8 +184,8 @@ StereoRenderer::StereoRenderer(const World& world, const StereoCalibration& cali
   rtcSetSceneBuildQuality(im.scene, RTC_BUILD_QUALITY_MEDIUM);
   im.static_prims = world.static_primitives();
   im.dynamic_prims = world.dynamic_primitives(0.0);
-  if (!im.static_prims.empty()) rtcReleaseGeometry(im.add_geometry(&im.static_data, &im.static_prims));
-  if (!im.dynamic_prims.empty()) im.dynamic_geom = im.add_geometry(&im.dynamic_data, &im.dynamic_prims);
+  if (!im.static_prims.empty()) rtcReleaseGeometry(im.add_geometry(&im.static_data, &im.static_prims, 0));
+  if (!im.dynamic_prims.empty()) im.dynamic_geom = im.add_geometry(&im.dynamic_data, &im.dynamic_prims, static_cast<int>(im.static_prims.size()));
   rtcCommitScene(im.scene);
   im.time = 0.0;
   im.check("commit scene");
@@ -244,7 +258,8 @@ StereoFrame StereoRenderer::render(const Eigen::Isometry3d& T_map_camera, double
   // ray is used by every trace mode (so Embree and the naive baseline agree bit for bit).
   const Vector3d d_du = R_map_opt.col(0) / calib_.fx;
   const auto shade_row = [&](int row, int cam, std::vector<RTCRayHit>& rays, std::vector<SurfaceHit>& hits,
-                             std::vector<const Primitive*>& hit_prims, std::vector<double>& limit) {
+                             std::vector<const Primitive*>& hit_prims, std::vector<int>& hit_index,
+                             std::vector<double>& limit) {
     const Vector3d& o_exact = cam == 0 ? origin_left : origin_right;
     const Eigen::Vector3f of = o_exact.cast<float>();
     const Vector3d o = of.cast<double>();
@@ -264,6 +279,7 @@ StereoFrame StereoRenderer::render(const Eigen::Isometry3d& T_map_camera, double
       if (tl < 0.0) tl = 0.0;  // camera below the ground: sees only ground
       limit[u] = tl;
       hits[u].t = tl;
+      hit_index[u] = std::numeric_limits<int>::max();
       RTCRayHit& r = rays[u];
       r.ray.org_x = of.x();
       r.ray.org_y = of.y();
@@ -286,6 +302,7 @@ StereoFrame StereoRenderer::render(const Eigen::Isometry3d& T_map_camera, double
     TraceContext trace;
     trace.hits = hits.data();
     trace.prims = hit_prims.data();
+    trace.index = hit_index.data();
     rtcInitIntersectContext(&trace.context);
     if (options_.mode == TraceMode::kEmbreeStream) {
       trace.context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
@@ -295,13 +312,12 @@ StereoFrame StereoRenderer::render(const Eigen::Isometry3d& T_map_camera, double
     } else {
       for (int u = 0; u < W; ++u) {
         const Vector3d d(rays[u].ray.dir_x, rays[u].ray.dir_y, rays[u].ray.dir_z);
-        double best = hits[u].t;
         SurfaceHit h;
-        for (const Primitive& p : all_prims)
-          if (intersect(p, o, d, 0.0, best, &h)) {
-            best = h.t;
+        for (size_t k = 0; k < all_prims.size(); ++k)
+          if (closer(all_prims[k], static_cast<int>(k), o, d, 0.0, hits[u].t, hit_index[u], &h)) {
             hits[u] = h;
-            hit_prims[u] = &p;
+            hit_prims[u] = &all_prims[k];
+            hit_index[u] = static_cast<int>(k);
           }
       }
     }
@@ -372,12 +388,13 @@ StereoFrame StereoRenderer::render(const Eigen::Isometry3d& T_map_camera, double
     std::vector<RTCRayHit> rays(static_cast<size_t>(W));
     std::vector<SurfaceHit> hits(static_cast<size_t>(W));
     std::vector<const Primitive*> hit_prims(static_cast<size_t>(W));
+    std::vector<int> hit_index(static_cast<size_t>(W));
     std::vector<double> limit(static_cast<size_t>(W));
     for (;;) {
       const int start = next_row.fetch_add(4);
       if (start >= H) break;
       for (int row = start; row < std::min(H, start + 4); ++row)
-        for (int cam = 0; cam < cams; ++cam) shade_row(row, cam, rays, hits, hit_prims, limit);
+        for (int cam = 0; cam < cams; ++cam) shade_row(row, cam, rays, hits, hit_prims, hit_index, limit);
     }
   };
   if (threads == 1) {
