@@ -11,7 +11,11 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
+#include <fstream>
+#include <sstream>
+
 #include "kestrel/common/cli.h"
+#include "kestrel/common/error.h"
 #include "kestrel/recorder/mcap.h"
 
 namespace {
@@ -52,14 +56,31 @@ int run_bench(const std::vector<std::string>& argv) {
   const int repeat = static_cast<int>(args.get_int("repeat", 5));
   const size_t messages = static_cast<size_t>(args.get_int("messages", 400));
   const size_t bytes = static_cast<size_t>(args.get_int("bytes", 64 * 1024));
+  const std::string payload_files = args.get("payload", "");
+  const int zstd_level = static_cast<int>(args.get_int("zstd-level", WriterOptions{}.zstd_level));
   args.reject_unknown();
   if (repeat < 1 || messages < 1 || bytes < 8) throw kestrel::cli::UsageError("--repeat, --messages >= 1, --bytes >= 8");
-  const auto payloads = make_payloads(messages, bytes);
-  const double mb = static_cast<double>(messages * bytes) / 1e6;
+  auto payloads = make_payloads(messages, bytes);
+  if (!payload_files.empty()) {
+    // Real sensor bytes (e.g. uncompressed Middlebury TIFF/BMP images), cycled over the messages.
+    std::vector<std::vector<uint8_t>> files;
+    std::stringstream list(payload_files);
+    for (std::string f; std::getline(list, f, ',');) {
+      std::ifstream in(f, std::ios::binary);
+      if (!in) throw kestrel::InputError(f, "--payload", "cannot read");
+      std::vector<uint8_t> b{0x00, 0x01, 0x00, 0x00};  // CDR LE encapsulation header
+      b.insert(b.end(), std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+      files.push_back(std::move(b));
+    }
+    for (size_t i = 0; i < messages; ++i) payloads[i] = files[i % files.size()];
+  }
+  double total_bytes = 0;
+  for (const auto& p : payloads) total_bytes += static_cast<double>(p.size());
+  const double mb = total_bytes / 1e6;
   const std::string dir = std::filesystem::temp_directory_path() / ("kestrel_bench_mcap_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
-  nlohmann::json j{{"messages", messages}, {"bytes_per_message", bytes}, {"repeat", repeat},
-                   {"payload_mb", mb}, {"simd", "none (portable slicing-by-8 CRC table)"}};
+  nlohmann::json j{{"messages", messages}, {"bytes_per_message", payloads[0].size()}, {"payload", payload_files.empty() ? "synthetic" : payload_files}, {"repeat", repeat},
+                   {"payload_mb", mb}, {"zstd_level", zstd_level}, {"simd", "none (portable slicing-by-8 CRC table)"}};
 
   // CRC: slicing-by-8 vs. byte-at-a-time baseline.
   std::vector<uint8_t> blob;
@@ -74,6 +95,7 @@ int run_bench(const std::vector<std::string>& argv) {
   auto write = [&](Compression c, const std::string& path) {
     WriterOptions o;
     o.compression = c;
+    o.zstd_level = zstd_level;
     McapWriter w(path, o);
     const uint16_t ch = w.add_channel(w.add_schema("sensor_msgs/msg/Image", "ros2msg", std::string("uint8[] data\n")),
                                       "/camera", "cdr");
@@ -119,7 +141,8 @@ int run_bench(const std::vector<std::string>& argv) {
     std::cout << j.dump(2) << "\n";
     return kestrel::cli::kOk;
   }
-  std::printf("kestrel bench mcap: %zu messages x %zu bytes (%.1f MB), median of %d\n", messages, bytes, mb, repeat);
+  std::printf("kestrel bench mcap: %zu messages x %zu bytes (%.1f MB, %s), zstd level %d, median of %d\n", messages,
+              payloads[0].size(), mb, payload_files.empty() ? "synthetic" : payload_files.c_str(), zstd_level, repeat);
   std::printf("  CRC-32   slicing-by-8 %8.0f MB/s | baseline byte-wise %8.0f MB/s | speed-up x%.2f\n",
               mb / crc_fast, mb / crc_base, crc_base / crc_fast);
   std::printf("  write    zstd         %8.0f MB/s | baseline no compr. %8.0f MB/s | time ratio %.2f, file %.1f vs %.1f MB (x%.2f)\n",
@@ -134,6 +157,7 @@ int run_bench(const std::vector<std::string>& argv) {
 }  // namespace
 
 KESTREL_REGISTER_COMMAND("bench mcap", "MCAP write/read/CRC throughput vs. baselines (medians)",
-                         "kestrel bench mcap [--messages 400] [--bytes 65536] [--repeat 5] [--json]\n"
+                         "kestrel bench mcap [--messages 400] [--bytes 65536] [--zstd-level 3] [--payload F1,F2]\n"
+                         "                  [--repeat 5] [--json]   (--payload: real files as message bytes)\n"
                          "  Baselines in the same run: byte-wise CRC, uncompressed chunks, linear scan.",
                          run_bench);
