@@ -16,12 +16,12 @@ template <typename T>
 void put(std::vector<uint8_t>& out, T v) {
   uint8_t b[sizeof(T)];
   std::memcpy(b, &v, sizeof(T));  // the wire format is little-endian, like every Kestrel target
-  out.insert(out.end(), b, b + sizeof(T));
+  for (uint8_t x : b) out.push_back(x);
 }
 
 class Reader {
  public:
-  explicit Reader(const std::vector<uint8_t>& bytes) : bytes_(bytes) {}
+  Reader(const std::vector<uint8_t>& bytes, size_t start) : bytes_(bytes), pos_(start) {}
   template <typename T>
   T get(const char* field) {
     if (pos_ + sizeof(T) > bytes_.size())
@@ -35,7 +35,7 @@ class Reader {
 
  private:
   const std::vector<uint8_t>& bytes_;
-  size_t pos_ = 0;
+  size_t pos_;
 };
 
 }  // namespace
@@ -74,7 +74,7 @@ std::unique_ptr<octomap::OcTree> tree_from_snapshot(const OctreeSnapshot& snapsh
 std::vector<uint8_t> encode_delta(const OctreeDelta& delta) {
   std::vector<uint8_t> out;
   out.reserve(4 + 8 + 8 + 1 + 4 + delta.records.size() * kRecordBytes);
-  out.insert(out.end(), kMagic, kMagic + 4);
+  for (char c : kMagic) out.push_back(static_cast<uint8_t>(c));
   put<uint64_t>(out, delta.sequence);
   put<double>(out, delta.resolution);
   put<uint8_t>(out, delta.requires_snapshot ? 1 : 0);
@@ -92,8 +92,7 @@ std::vector<uint8_t> encode_delta(const OctreeDelta& delta) {
 OctreeDelta decode_delta(const std::vector<uint8_t>& bytes) {
   if (bytes.size() < 4 || std::memcmp(bytes.data(), kMagic, 4) != 0)
     throw InputError("octree delta", "magic", "not a Kestrel octree delta (expected 'KOD1')");
-  std::vector<uint8_t> body(bytes.begin() + 4, bytes.end());
-  Reader r(body);
+  Reader r(bytes, 4);
   OctreeDelta d;
   d.sequence = r.get<uint64_t>("sequence");
   d.resolution = r.get<double>("resolution");

@@ -10,7 +10,9 @@
 
 #include "kestrel/common/cli.h"
 #include "kestrel/common/progress.h"
+#include "kestrel/common/trajectory_io.h"
 #include "kestrel/octomap_mapper/fast_integrator.h"
+#include "kestrel/octomap_mapper/map_io.h"
 #include "kestrel/octomap_mapper/synthetic_scene.h"
 
 namespace {
@@ -57,6 +59,7 @@ int run_bench_map(const std::vector<std::string>& argv) {
   const double res = args.get_double("resolution", 0.1);
   const double max_range = args.get_double("max-range", 7.0);
   const double sigma = args.get_double("disparity-sigma", 0.3);
+  const std::string save = args.get("save");
   args.reject_unknown();
   if (clouds < 3) throw kestrel::cli::UsageError("--clouds must be >= 3");
   if (!(res > 0.0)) throw kestrel::cli::UsageError("--resolution must be > 0");
@@ -70,12 +73,14 @@ int run_bench_map(const std::vector<std::string>& argv) {
     octomap::point3d origin;
   };
   std::vector<Frame> frames;
+  kestrel::Trajectory camera_path;
   size_t total_rays = 0;
   for (int i = 0; i < clouds; ++i) {
     const double s = double(i) / (clouds - 1);
     const Eigen::Isometry3d T = km::camera_pose_looking(Eigen::Vector3d(-4.0 + 6.0 * s, -1.0 + 1.5 * s, 1.2),
                                                         -0.6 + 1.8 * s, 0.05);
     const km::DepthFrame f = scene.render(cam, T, 1000 + i);
+    camera_path.push_back({double(i), T});
     Frame m;
     for (const auto& p : f.points) m.points.push_back(to_point(T * p.cast<double>()));
     for (const auto& d : f.free_rays)
@@ -146,6 +151,10 @@ int run_bench_map(const std::vector<std::string>& argv) {
     progress.update(i + 1);
   }
   progress.finish();
+  if (!save.empty()) {
+    km::save_map(*fast2, save + ".ot");
+    kestrel::write_trajectory(save + "_trajectory.tum", camera_path, kestrel::TrajectoryFormat::kTum);
+  }
   const double rays_per_cloud = double(total_rays) / frames.size();
   const double m_ref = median(t_ref), m_k1 = median(t_k1), m_k2 = median(t_k2);
   const double cm_ref = median(c_ref), cm_k1 = median(c_k1), pm_k2 = median(p_k2), cm_s1 = median(c_s1);
@@ -205,7 +214,8 @@ int run_bench_map(const std::vector<std::string>& argv) {
 
 KESTREL_REGISTER_COMMAND("bench map", "OctoMap insertion speed: Kestrel FastIntegrator vs OcTree::insertPointCloud",
                          "kestrel bench map [--clouds N>=3] [--resolution 0.1] [--max-range 7] [--disparity-sigma 0.3] "
-                         "[--json]\n"
+                         "[--save PREFIX] [--json]\n"
+                         "  --save writes the resulting map PREFIX.ot and the camera poses PREFIX_trajectory.tum.\n"
                          "  Same 640x480 stereo-like clouds (synthetic room, moving camera) into both; reports median\n"
                          "  ms per cloud, points/s, ratio, and whether the trees are identical leaf by leaf.\n"
                          "  Exit 1 if the trees differ.\n",
