@@ -134,6 +134,15 @@ StereoSequence StereoSequence::open(const std::string& dir, const std::string& f
     const fs::path calib_yaml = fs::path(dir) / "calib.yaml";
     if (fs::exists(calib_yaml)) {
       seq.calibration_ = StereoCalibration::load(calib_yaml.string());
+      // Simulator sequences also ship sensor.yaml: its T_BS places the (already rectified)
+      // left camera in the body frame.
+      if (fs::exists(cam0 / "sensor.yaml")) {
+        const auto c0 = read_euroc_sensor((cam0 / "sensor.yaml").string());
+        Eigen::Matrix4d TB;
+        for (int i = 0; i < 4; ++i)
+          for (int j = 0; j < 4; ++j) TB(i, j) = c0.T_BS(i, j);
+        seq.T_body_left_camera_.matrix() = TB;
+      }
       if (!seq.calibration_.rectified) {
         if (!seq.calibration_.has_raw)
           throw InputError(calib_yaml.string(), "rectified", "false but no raw left/right model given");

@@ -64,4 +64,38 @@ AteResult absolute_trajectory_error(const Trajectory& est, const Trajectory& gt,
   return r;
 }
 
+RelativeErrorResult relative_translation_error(const Trajectory& est, const Trajectory& gt, double segment_m,
+                                               double max_dt) {
+  RelativeErrorResult r;
+  r.segment_m = segment_m;
+  const auto pairs = associate(est, gt, max_dt);
+  if (pairs.size() < 2 || !(segment_m > 0)) return r;
+  std::vector<double> dist(pairs.size(), 0.0);  // ground-truth path length along the pairs
+  for (size_t k = 1; k < pairs.size(); ++k)
+    dist[k] = dist[k - 1] + (gt[pairs[k].second].T_world_body.translation() -
+                             gt[pairs[k - 1].second].T_world_body.translation()).norm();
+  std::vector<double> errors;
+  double rot_sum = 0;
+  size_t j = 0;
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    j = std::max(j, i);
+    while (j < pairs.size() && dist[j] - dist[i] < segment_m) ++j;
+    if (j >= pairs.size()) break;
+    const Eigen::Isometry3d rel_e = est[pairs[i].first].T_world_body.inverse() * est[pairs[j].first].T_world_body;
+    const Eigen::Isometry3d rel_g = gt[pairs[i].second].T_world_body.inverse() * gt[pairs[j].second].T_world_body;
+    const double len = dist[j] - dist[i];
+    errors.push_back(100.0 * (rel_e.translation() - rel_g.translation()).norm() / len);
+    rot_sum += Eigen::AngleAxisd(rel_g.linear().transpose() * rel_e.linear()).angle() * 180.0 / M_PI / len;
+  }
+  r.segments = errors.size();
+  if (errors.empty()) return r;
+  double s = 0;
+  for (double e : errors) s += e;
+  r.mean_percent = s / double(errors.size());
+  r.rotation_deg_per_m = rot_sum / double(errors.size());
+  std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
+  r.median_percent = errors[errors.size() / 2];
+  return r;
+}
+
 }  // namespace kestrel::stereo_odometry

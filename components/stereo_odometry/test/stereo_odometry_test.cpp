@@ -199,3 +199,19 @@ TEST(TrajectoryMetrics, UmeyamaRecoversAKnownTransform) {
   const Eigen::Isometry3d E = so::umeyama_se3(a, b);
   EXPECT_TRUE(E.matrix().isApprox(T.matrix(), 1e-9));
 }
+
+TEST(TrajectoryMetrics, RelativeErrorOfAScaledTrajectory) {
+  kestrel::Trajectory gt, est;
+  for (int i = 0; i < 200; ++i) {
+    kestrel::StampedPose p;
+    p.t = 0.05 * i;
+    p.T_world_body.translation() = Eigen::Vector3d(0.1 * i, 0, 0);
+    gt.push_back(p);
+    p.T_world_body.translation() *= 1.02;  // 2 % scale error
+    est.push_back(p);
+  }
+  const auto r = so::relative_translation_error(est, gt, 5.0);
+  EXPECT_GT(r.segments, 100u);
+  EXPECT_NEAR(r.mean_percent, 2.0, 1e-6);
+  EXPECT_NEAR(so::relative_translation_error(gt, gt, 5.0).mean_percent, 0.0, 1e-12);
+}

@@ -56,6 +56,7 @@ int run_odometry(const std::vector<std::string>& argv) {
   const std::string out = args.require("out");
   const std::string stats_path = args.get("stats", "");
   const std::string gt_path = args.get("groundtruth", "");
+  const double segment_m = args.get_double("segment", 5.0);
   const long frames_wanted = args.get_int("frames", 0);
   const bool json = args.flag("json");
   const bool camera_base = args.flag("camera-base");
@@ -131,6 +132,12 @@ int run_odometry(const std::vector<std::string>& argv) {
                 {"max_excursion_m", ate.max_excursion_m},
                 {"estimate_travel_m", ate.estimate_travel_m},
                 {"groundtruth_travel_m", ate.groundtruth_travel_m}};
+    const auto rte = vo::relative_translation_error(trajectory, gt, segment_m);
+    j["relative_error"] = {{"segment_m", segment_m},
+                           {"segments", rte.segments},
+                           {"translation_mean_percent", rte.mean_percent},
+                           {"translation_median_percent", rte.median_percent},
+                           {"rotation_deg_per_m", rte.rotation_deg_per_m}};
   }
   if (json) {
     std::cout << j.dump(2) << "\n";
@@ -141,7 +148,9 @@ int run_odometry(const std::vector<std::string>& argv) {
     if (j.contains("ate"))
       std::cout << "ATE (SE3-aligned) rmse " << j["ate"]["rmse_m"].get<double>() << " m over "
                 << j["ate"]["pairs"].get<size_t>() << " poses; max excursion "
-                << j["ate"]["max_excursion_m"].get<double>() << " m\n";
+                << j["ate"]["max_excursion_m"].get<double>() << " m; relative translation error over "
+                << segment_m << " m segments: mean " << j["relative_error"]["translation_mean_percent"].get<double>()
+                << " % (" << j["relative_error"]["segments"].get<size_t>() << " segments)\n";
     std::cout << "wrote " << out << (stats_path.empty() ? "" : " and " + stats_path) << "\n";
   }
   return lost > 0 && size_t(lost) == n - 1 ? kestrel::cli::kFailure : kestrel::cli::kOk;
@@ -235,10 +244,11 @@ KESTREL_REGISTER_COMMAND(
     "odometry run", "Run stereo visual odometry over a dataset (EuRoC/KITTI layout)",
     "kestrel odometry run --dataset DIR [--format euroc|kitti] [--features usurf|surf|orb|...]\n"
     "                     --out est.tum [--stats stats.csv] [--groundtruth gt.tum] [--frames N]\n"
-    "                     [--max-features N] [--min-inliers N] [--camera-base] [--json]\n"
+    "                     [--segment 5] [--max-features N] [--min-inliers N] [--camera-base] [--json]\n"
     "Raw EuRoC images are rectified from sensor.yaml. Output poses are T_odom_base in TUM format;\n"
     "for EuRoC base = the EuRoC body (IMU) frame unless --camera-base (default optical->body axes).\n"
-    "--groundtruth adds ATE (SE(3) Umeyama) to the summary. Exit 1 when every frame was lost.",
+    "--groundtruth (TUM) adds ATE (SE(3) Umeyama) and the relative translation error over --segment m\n"
+    "of ground-truth path to the summary. Exit 1 when every frame was lost.",
     run_odometry);
 
 KESTREL_REGISTER_COMMAND(

@@ -32,4 +32,19 @@ struct AteResult {
 /// ATE after SE(3) alignment of the associated positions.
 AteResult absolute_trajectory_error(const Trajectory& estimate, const Trajectory& groundtruth, double max_dt = 0.02);
 
+struct RelativeErrorResult {
+  size_t segments = 0;
+  double segment_m = 0;
+  double mean_percent = 0;    ///< mean over segments of |t_est_rel - t_gt_rel| / segment length
+  double median_percent = 0;
+  double rotation_deg_per_m = 0;  ///< mean rotation error per metre of segment
+};
+
+/// KITTI-style relative translation error: for every associated start pose i, the first
+/// later pose j whose ground-truth path length from i reaches `segment_m`; the error of the
+/// relative motion i -> j (translation difference, in the frame of pose i) over the path
+/// length. Needs no alignment.
+RelativeErrorResult relative_translation_error(const Trajectory& estimate, const Trajectory& groundtruth,
+                                               double segment_m, double max_dt = 0.02);
+
 }  // namespace kestrel::stereo_odometry
