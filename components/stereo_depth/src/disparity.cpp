@@ -351,6 +351,23 @@ class SgmCostSource {
   cv::Mat lf_, lmin_, lmax_, rrev_, rmin_, rmax_;
 };
 
+detail::PathRowArgs path_args(const uint8_t* cost, int W, int D, const DisparityOptions& o, int dx, PathRow* prev,
+                              PathRow* cur) {
+  detail::PathRowArgs a;
+  a.cost = cost;
+  a.W = W;
+  a.D = D;
+  a.stride = prev->stride;
+  a.dx = dx;
+  a.P1 = o.p1;
+  a.P2 = o.p2;
+  a.prev = prev->data.data();
+  a.prev_min = prev->mins.data();
+  a.cur = cur->data.data();
+  a.cur_min = cur->mins.data();
+  return a;
+}
+
 // Two sweeps over the band. Pass 1 (top to bottom) runs the downward paths and stores their
 // result: for 4 paths the vertical path's 8-bit costs, for 8 paths the 16-bit sum of the three
 // downward paths. Pass 2 (bottom to top) runs the upward paths and both horizontal paths on a
@@ -381,49 +398,40 @@ void sgm_band(const SgmCostSource& src, int W, const DisparityOptions& o, Isa is
     const size_t off = row_elems * (y - band.work_begin);
     uint8_t* c = cost.data() + off;
     src.row(y, c);
-    for (int x = 0; x < W; ++x) {
-      const size_t xo = static_cast<size_t>(x) * D;
-      for (int i = 0; i < ndir; ++i) {
-        const int px = x - dir_dx[i];
-        cur[i].min(x) = detail::sgm_path_step(c + xo, prev[i].slot(px), prev[i].min(px), cur[i].slot(x), D, o.p1,
-                                              o.p2, diag ? down16.data() + off + xo : nullptr, i == 0,
-                                              diag ? nullptr : down8.data() + off + xo, isa);
-      }
+    for (int i = 0; i < ndir; ++i) {
+      detail::PathRowArgs a = path_args(c, W, D, o, dir_dx[i], &prev[i], &cur[i]);
+      a.sum = diag ? down16.data() + off : nullptr;
+      a.sum_init = i == 0;
+      a.out8 = diag ? nullptr : down8.data() + off;
+      detail::sgm_path_row(a, isa);
+      std::swap(prev[i], cur[i]);
     }
-    for (int i = 0; i < ndir; ++i) std::swap(prev[i], cur[i]);
   }
   for (int i = 0; i < ndir; ++i) {
     prev[i].init(W, D);
     cur[i].init(W, D);
   }
   PathRow horiz;
-  horiz.init(2, D);  // slot -1 = outside, slots 0/1 ping-pong
+  horiz.init(2, D);  // slot index 0 = outside, 1/2 ping-pong
   detail::SelectScratch scratch;
   const detail::SelectParams sp = select_params(o, W, 0);
   for (int y = band.work_end - 1; y >= band.work_begin; --y) {
     const size_t off = row_elems * (y - band.work_begin);
     const uint8_t* c = cost.data() + off;
     if (diag) std::copy_n(down16.data() + off, row_elems, sum.data());
-    for (int x = 0; x < W; ++x) {
-      const size_t xo = static_cast<size_t>(x) * D;
-      for (int i = 0; i < ndir; ++i) {
-        const int px = x - dir_dx[i];
-        cur[i].min(x) = detail::sgm_path_step(c + xo, prev[i].slot(px), prev[i].min(px), cur[i].slot(x), D, o.p1,
-                                              o.p2, sum.data() + xo, !diag && i == 0, nullptr, isa);
-      }
+    for (int i = 0; i < ndir; ++i) {
+      detail::PathRowArgs a = path_args(c, W, D, o, dir_dx[i], &prev[i], &cur[i]);
+      a.sum = sum.data();
+      a.sum_init = !diag && i == 0;
+      detail::sgm_path_row(a, isa);
+      std::swap(prev[i], cur[i]);
     }
-    for (int i = 0; i < ndir; ++i) std::swap(prev[i], cur[i]);
     if (!diag) detail::add_u8_to_u16(down8.data() + off, sum.data(), row_elems, isa);
-    for (int dir = 0; dir < 2; ++dir) {
-      int pslot = -1, cslot = 0;
-      for (int n = 0; n < W; ++n) {
-        const int x = dir == 0 ? W - 1 - n : n;
-        const size_t xo = static_cast<size_t>(x) * D;
-        horiz.min(cslot) = detail::sgm_path_step(c + xo, horiz.slot(pslot), horiz.min(pslot), horiz.slot(cslot), D,
-                                                 o.p1, o.p2, sum.data() + xo, false, nullptr, isa);
-        pslot = cslot;
-        cslot = 1 - cslot;
-      }
+    for (int dx : {-1, 1}) {
+      detail::PathRowArgs a = path_args(c, W, D, o, dx, &horiz, &horiz);
+      a.horizontal = true;
+      a.sum = sum.data();
+      detail::sgm_path_row(a, isa);
     }
     if (y >= band.out_begin && y < band.out_end)
       detail::select_row(sum.data(), sp, disp->ptr<float>(y), &scratch, isa);

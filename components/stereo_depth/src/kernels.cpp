@@ -239,6 +239,32 @@ void select_row_scalar(const T* cost, const SelectParams& p, float* out, std::ve
   finish_lr<T>(p, s->rdisp.data(), s->best.data(), out);
 }
 
+
+template <typename Step>
+inline void path_row_generic(const PathRowArgs& a, Step step) {
+  const int D = a.D, S = a.stride;
+  if (!a.horizontal) {
+    for (int x = 0; x < a.W; ++x) {
+      const int ps = x - a.dx + 1;
+      const size_t xo = static_cast<size_t>(x) * D;
+      a.cur_min[x + 1] = step(a.cost + xo, a.prev + static_cast<size_t>(ps) * S + 16, a.prev_min[ps],
+                              a.cur + static_cast<size_t>(x + 1) * S + 16, a.sum ? a.sum + xo : nullptr,
+                              a.out8 ? a.out8 + xo : nullptr);
+    }
+    return;
+  }
+  int ps = 0, cs = 1;
+  for (int n = 0; n < a.W; ++n) {
+    const int x = a.dx < 0 ? a.W - 1 - n : n;
+    const size_t xo = static_cast<size_t>(x) * D;
+    a.cur_min[cs] = step(a.cost + xo, a.cur + static_cast<size_t>(ps) * S + 16, a.cur_min[ps],
+                         a.cur + static_cast<size_t>(cs) * S + 16, a.sum ? a.sum + xo : nullptr,
+                         a.out8 ? a.out8 + xo : nullptr);
+    ps = cs;
+    cs = cs == 1 ? 2 : 1;
+  }
+}
+
 // ---------------------------------------------------------------- SSE2 kernels
 #if defined(KESTREL_STEREO_SSE2)
 void accumulate_absdiff_sse2(const uint8_t* left, const uint8_t* rrev, int W, int D, int min_d, bool sub,
@@ -497,7 +523,7 @@ __attribute__((target("avx2"))) void census_cost_row_avx2(const uint8_t* const l
   }
 }
 
-__attribute__((target("avx2"))) uint8_t sgm_path_step_avx2(const uint8_t* c, const uint8_t* lp, uint8_t min_lp,
+__attribute__((target("avx2"))) inline uint8_t sgm_path_step_avx2(const uint8_t* c, const uint8_t* lp, uint8_t min_lp,
                                                            uint8_t* lr, int D, int P1, int P2, uint16_t* sum, bool init, uint8_t* out8) {
   if (D % 32 != 0) return sgm_path_step_sse2(c, lp, min_lp, lr, D, P1, P2, sum, init, out8);
   const __m256i p1 = _mm256_set1_epi8(static_cast<char>(P1));
@@ -590,6 +616,17 @@ __attribute__((target("avx2"))) void select_pixel_avx2(const uint16_t* c_in, int
   out[x] = static_cast<float>(p.min_d + bk) + refine(c, bk, kmax, p.subpixel);
 }
 #endif  // AVX2
+
+#if defined(KESTREL_STEREO_AVX2)
+__attribute__((target("avx2"))) void sgm_path_row_avx2(const PathRowArgs& a) {
+  const int D = a.D, P1 = a.P1, P2 = a.P2;
+  const bool init = a.sum_init;
+  path_row_generic(a, [&](const uint8_t* c, const uint8_t* lp, uint8_t mlp, uint8_t* lr, uint16_t* sum,
+                          uint8_t* out8) __attribute__((target("avx2"))) {
+    return sgm_path_step_avx2(c, lp, mlp, lr, D, P1, P2, sum, init, out8);
+  });
+}
+#endif  // AVX2 row
 
 }  // namespace
 
@@ -741,6 +778,16 @@ uint8_t sgm_path_step(const uint8_t* c, const uint8_t* lp, uint8_t min_lp, uint8
 #endif
     default: return sgm_path_step_scalar(c, lp, min_lp, lr, D, P1, P2, sum, sum_init, out8);
   }
+}
+
+void sgm_path_row(const PathRowArgs& a, Isa isa) {
+#if defined(KESTREL_STEREO_AVX2)
+  if (isa == Isa::kAvx2 && a.D % 32 == 0) return sgm_path_row_avx2(a);
+#endif
+  path_row_generic(a, [&](const uint8_t* c, const uint8_t* lp, uint8_t mlp, uint8_t* lr, uint16_t* sum,
+                          uint8_t* out8) {
+    return sgm_path_step(c, lp, mlp, lr, a.D, a.P1, a.P2, sum, a.sum_init, out8, isa);
+  });
 }
 
 void add_u8_to_u16(const uint8_t* a, uint16_t* sum, size_t n, Isa isa) {

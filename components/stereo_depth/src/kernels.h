@@ -71,6 +71,25 @@ void bt_cost_row(const uint8_t* left, const uint8_t* lmin, const uint8_t* lmax, 
 /// If out8 != nullptr, lr is also copied there (unpadded). Returns min_k lr[k].
 uint8_t sgm_path_step(const uint8_t* c, const uint8_t* lp, uint8_t min_lp, uint8_t* lr, int D, int P1, int P2,
                       uint16_t* sum, bool sum_init, uint8_t* out8, Isa isa);
+/// One SGM path direction over a whole image row (same arithmetic as sgm_path_step).
+/// Slots: per pixel `stride` bytes with the D costs at offset 16 and 255 pads at 15 and 16+D;
+/// slot index x+1 holds column x (slots 0 and W+1 are "outside" predecessors with zero costs).
+/// Vertical/diagonal (horizontal == false): lr(x) from prev slot (x - dx) of the previous row.
+/// Horizontal: cur is a 3-slot scratch (slot 0 outside), traversal right-to-left when dx < 0.
+/// sum/out8 are W*D arrays (nullable); mins has W+2 entries like the slots.
+struct PathRowArgs {
+  const uint8_t* cost = nullptr;
+  int W = 0, D = 0, stride = 0, dx = 0, P1 = 0, P2 = 0;
+  bool horizontal = false;
+  const uint8_t* prev = nullptr;
+  const uint8_t* prev_min = nullptr;
+  uint8_t* cur = nullptr;
+  uint8_t* cur_min = nullptr;
+  uint16_t* sum = nullptr;
+  bool sum_init = false;
+  uint8_t* out8 = nullptr;
+};
+void sgm_path_row(const PathRowArgs& a, Isa isa);
 /// sum[k] += a[k] for k < n.
 void add_u8_to_u16(const uint8_t* a, uint16_t* sum, size_t n, Isa isa);
 }  // namespace kestrel::stereo::detail
