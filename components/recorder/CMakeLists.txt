@@ -24,4 +24,14 @@ if(KESTREL_BUILD_TESTS)
             ${CMAKE_CURRENT_SOURCE_DIR}/../../../shared/data/mcap/nav2_turtlebot.mcap
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
   set_tests_properties(mcap_node_conformance PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+  find_program(KESTREL_NPM npm)
+  if(KESTREL_NPM)
+    set(MCAP_NODE ${CMAKE_CURRENT_SOURCE_DIR}/test/node)
+    add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/mcap-node-deps.stamp
+      COMMAND sh ${MCAP_NODE}/install.sh
+      COMMAND ${CMAKE_COMMAND} -E touch ${CMAKE_CURRENT_BINARY_DIR}/mcap-node-deps.stamp
+      DEPENDS ${MCAP_NODE}/package.json ${MCAP_NODE}/package-lock.json ${MCAP_NODE}/install.sh
+      COMMENT "recorder: npm ci @mcap/core for the conformance test (if needed)")
+    add_custom_target(kestrel_mcap_node_deps ALL DEPENDS ${CMAKE_CURRENT_BINARY_DIR}/mcap-node-deps.stamp)
+  endif()
 endif()

@@ -213,6 +213,7 @@ void DemoSource::step(double dt, GroundServer& server) {
     if (pending_goal_) {
       goal_ = *pending_goal_;
       pending_goal_.reset();
+      user_goal_ = true;
       goal_changed_ = true;
     }
   }
@@ -259,8 +260,8 @@ void DemoSource::step(double dt, GroundServer& server) {
       budget = 0;
     }
   }
-  if (std::hypot(goal_.x - position_.x, goal_.y - position_.y, goal_.z - position_.z) < 0.3) {
-    // Reached: fly on to the next corner of the world.
+  if (!user_goal_ && std::hypot(goal_.x - position_.x, goal_.y - position_.y, goal_.z - position_.z) < 0.3) {
+    // Reached a tour goal: fly on to the next corner of the world (a user goal is held instead).
     const double c = opt_.world_size_m * 0.4;
     const Vec3 corners[] = {{c, -c, 2.0}, {-c, c, 1.2}, {0, 0, 2.5}, {c, c, 1.5}, {-c, -c, 1.5}};
     goal_ = corners[demo_goal_index_++ % 5];

@@ -40,7 +40,11 @@ TEST(DemoSource, MapGrowsAndTheVehicleFollowsAPlannedPath) {
   EXPECT_GT(std::hypot(now.x - start.x, now.y - start.y), 5.0);  // it flew (2 m/s for 10 s)
   // A user goal outside the world is clamped inside it and becomes the new target.
   demo.set_goal(1000, -1000, 50);
-  demo.step(0.05, server);
+  for (int i = 0; i < 700; ++i) demo.step(0.05, server);  // 35 s at 2 m/s: enough to fly there
+  EXPECT_GT(demo.position().x, 15.0);
+  EXPECT_LT(demo.position().y, -15.0);
+  EXPECT_LE(demo.position().z, 6.0);
+  ASSERT_FALSE(server.received_goals().size());  // set_goal() is the source's API, not a browser goal
   server.stop();
   fs::remove_all(root);
 }

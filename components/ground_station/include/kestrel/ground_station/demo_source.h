@@ -30,7 +30,8 @@ class DemoSource {
   explicit DemoSource(DemoOptions options = {});
   /// Advances the simulation by dt seconds and publishes the changes to `server`.
   void step(double dt, GroundServer& server);
-  /// Goal from a browser (thread-safe). Coordinates outside the world are clamped.
+  /// Goal from a browser (thread-safe). Coordinates outside the world are clamped. The vehicle
+  /// hovers at a browser goal until the next one (the automatic corner tour stops).
   void set_goal(double x, double y, double z);
   size_t world_voxels() const { return world_.size(); }
   size_t discovered_voxels() const { return discovered_count_; }
@@ -65,6 +66,7 @@ class DemoSource {
   Vec3 goal_;
   size_t demo_goal_index_ = 0;
   bool goal_changed_ = true;
+  bool user_goal_ = false;  // a browser goal: hover there instead of continuing the tour
   uint64_t replans_ = 0;
   double last_plan_ms_ = 0, last_map_ms_ = 0;
   bool path_ok_ = false;
