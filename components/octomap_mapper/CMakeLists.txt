@@ -15,5 +15,5 @@ kestrel_plugin(kestrel_octomap_mapper_cli
 kestrel_test(octomap_mapper_integrator_test SOURCES test/fast_integrator_test.cpp DEPS kestrel_octomap_mapper)
 kestrel_test(octomap_mapper_stereo_test SOURCES test/fast_integrator_stereo_test.cpp DEPS kestrel_octomap_mapper)
 kestrel_test(octomap_mapper_test
-  SOURCES test/delta_test.cpp test/map_io_test.cpp test/mapper_test.cpp
+  SOURCES test/delta_test.cpp test/map_io_test.cpp test/mapper_test.cpp test/cli_test.cpp
   DEPS kestrel_octomap_mapper)
