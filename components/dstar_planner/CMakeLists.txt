@@ -21,7 +21,8 @@ else()
   message(STATUS "dstar_planner: OMPL not found, `kestrel bench planner` skips the OMPL comparison")
 endif()
 
-kestrel_test(dstar_planner_test
+kestrel_test(dstar_planner_core_test
   SOURCES test/heap_test.cpp test/grid_test.cpp test/search_test.cpp test/smoothing_test.cpp
-          test/planner_test.cpp test/movingai_test.cpp
   DEPS kestrel_dstar_planner)
+kestrel_test(dstar_planner_facade_test SOURCES test/planner_test.cpp DEPS kestrel_dstar_planner)
+kestrel_test(dstar_planner_movingai_test SOURCES test/movingai_test.cpp DEPS kestrel_dstar_planner)

@@ -2,10 +2,13 @@
 
 #include <octomap/OcTree.h>
 
+#include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <random>
 
 #include "kestrel/common/error.h"
+#include "kestrel/dstar_planner/octree_io.h"
 #include "kestrel/dstar_planner/planner.h"
 #include "test_util.h"
 
@@ -200,4 +203,24 @@ TEST(Planner, PlansAcrossTheRealCorridorMap) {
   ASSERT_TRUE(r.has_path());
   EXPECT_GT(r.length_m, 24.0);
   for (const Vector3d& q : r.smoothed_path) ASSERT_FALSE(p.grid().blocked(p.grid().id(p.grid().cell_of(q))));
+}
+
+TEST(OctreeIo, CorruptAndTruncatedFilesAreInputErrors) {
+  const std::string dir = ::testing::TempDir();
+  const std::string empty = dir + "empty.bt", junk = dir + "junk.bt", cut = dir + "cut.bt", txt = dir + "map.txt";
+  std::ofstream(empty).close();
+  std::ofstream(junk) << "this is not an octree\n";
+  std::ofstream(txt) << "x";
+  EXPECT_THROW(kp::read_octree_file(empty), kestrel::InputError);
+  EXPECT_THROW(kp::read_octree_file(junk), kestrel::InputError);
+  EXPECT_THROW(kp::read_octree_file(txt), kestrel::InputError);
+  EXPECT_THROW(kp::read_octree_file(dir + "missing.bt"), kestrel::InputError);
+  const std::string real = "../shared/data/octomap/geb079.bt";
+  std::ifstream in(real, std::ios::binary);
+  if (!in) GTEST_SKIP() << "missing " << real;
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  EXPECT_THROW(kp::read_octree_file(cut), kestrel::InputError);
+  EXPECT_NO_THROW(kp::read_octree_file(real));
+  for (const auto& p : {empty, junk, cut, txt}) std::remove(p.c_str());
 }

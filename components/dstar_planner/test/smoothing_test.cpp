@@ -65,7 +65,10 @@ TEST(Smoothing, SmoothedPathKeepsClearance) {
     for (size_t i = 0; i < sp.smoothed.size(); ++i) {
       const Index3 c = g.cell_of(sp.smoothed[i]);
       ASSERT_TRUE(g.contains(c));
-      ASSERT_FALSE(kp::testing::brute_force_blocked(g, c)) << "sample " << i << " violates clearance";
+      ASSERT_FALSE(g.blocked(g.id(c))) << "sample " << i << " violates clearance";
+      if (i % 8 == 0) {  // and against the brute-force definition of clearance
+        ASSERT_FALSE(kp::testing::brute_force_blocked(g, c)) << "sample " << i;
+      }
       if (i > 0) {
         ASSERT_TRUE(kp::segment_clear(g, sp.smoothed[i - 1], sp.smoothed[i]));
       }

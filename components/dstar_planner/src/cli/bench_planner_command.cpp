@@ -118,8 +118,9 @@ nlohmann::json replanning_bench(int steps, double radius, double sensing_range, 
   std::vector<std::vector<kp::CellChange>> placed;
   kestrel::Progress progress("bench planner (a)", size_t(steps), quiet);
   for (int step = 0; step < steps && cur.status == kp::SearchStatus::kFound; ++step) {
-    // The vehicle moves 2-4 cells along its current path.
-    const size_t adv = std::min(cur.path.size() - 1, size_t(2 + rng() % 3));
+    // The vehicle moves 1-2 cells (0.2-0.4 m) along its current path per update: ~10 Hz
+    // replanning at 2-4 m/s.
+    const size_t adv = std::min(cur.path.size() - 1, size_t(1 + rng() % 2));
     start = cur.path[adv];
     if (start == goal) break;
     // An obstacle appears near the path ahead, inside the stereo sensing range (thesis: 7-10 m),
@@ -299,8 +300,8 @@ int run_bench_planner(const std::vector<std::string>& argv) {
   j["threads"] = 1;
   j["replanning"] = replanning_bench(steps, radius, sensing, lateral, seed, json);
   if (!skip_real) {
-    const Eigen::Vector3d s = start.empty() ? Eigen::Vector3d(-5.0, 0.0, 1.0) : Eigen::Vector3d(start[0], start[1], start[2]);
-    const Eigen::Vector3d g = goal.empty() ? Eigen::Vector3d(28.0, 0.0, 1.0) : Eigen::Vector3d(goal[0], goal[1], goal[2]);
+    const Eigen::Vector3d s = start.empty() ? Eigen::Vector3d(-5.0, 0.0, 1.0) : Eigen::Vector3d(start[0], start[1], start[2]);  // corridor
+    const Eigen::Vector3d g = goal.empty() ? Eigen::Vector3d(20.0, -5.0, 1.0) : Eigen::Vector3d(goal[0], goal[1], goal[2]);
     j["real_map"] = real_map_bench(map, s, g, map_radius, trials, seed, json);
   }
   if (json) {
@@ -337,7 +338,7 @@ KESTREL_REGISTER_COMMAND(
     "                      [--map ../shared/data/octomap/geb079.bt] [--start x,y,z] [--goal x,y,z]\n"
     "                      [--map-radius 0.3] [--trials 5] [--skip-real]\n"
     "(a) 40x40x10 m world at 0.2 m: obstacles appear near the path ahead (within the sensing range)\n"
-    "    while the start moves 2-4 cells per step;\n"
+    "    while the start moves 1-2 cells per step;\n"
     "    after each change D* Lite (binary and lazy heap) replans and A* (both heaps) searches from\n"
     "    scratch on the same grid and costs; median/p95 thread-CPU ms (and wall ms), expansions,\n"
     "    ratio. One thread.\n"
