@@ -94,6 +94,8 @@ class Mapper {
   /// Blocks until a running rebuild finishes and swaps it in (tests, shutdown).
   std::optional<OctreeDelta> wait_for_rebuild();
 
+  /// The current map. The reference is valid until the next insert(), poll_rebuild(),
+  /// wait_for_rebuild() or clear() (a rebuild swaps the tree object).
   const octomap::OcTree& tree() const { return *tree_; }
   uint64_t sequence() const { return sequence_; }
   OctreeSnapshot snapshot(bool binary = false) const { return make_snapshot(*tree_, sequence_, binary); }
