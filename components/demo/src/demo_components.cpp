@@ -25,7 +25,7 @@ class DemoSource : public rt::Component {
     wait_subscribers_ = static_cast<uint32_t>(node.params().get_int("wait_for_subscribers", 0, 0, 100));
     publisher_ = node.create_publisher<Ping>(node.params().get_string("topic", "demo/numbers"),
                                              rt::Qos::by_name(node.params().get_choice(
-                                                 "qos", "state", {"sensor", "state", "map", "events"})));
+                                                 "qos", "state", {"sensor", "state", "map", "events", "log"})));
     node.create_timer(1.0 / rate, [this] { tick(); });
   }
 
@@ -57,9 +57,10 @@ class DemoRelay : public rt::Component {
     // Hold inputs until the output has a subscriber, so a test pipeline loses nothing while
     // discovery completes (volatile topics do not replay).
     hold_until_subscribed_ = node.params().get_bool("hold_until_subscribed", false);
-    publisher_ = node.create_publisher<Ping>(node.params().get_string("output", "demo/relayed"), rt::Qos::events());
-    subscription_ = node.create_subscription<Ping>(node.params().get_string("input", "demo/numbers"),
-                                                   rt::Qos::events(),
+    const rt::Qos qos = rt::Qos::by_name(
+        node.params().get_choice("qos", "events", {"sensor", "state", "map", "events", "log"}));
+    publisher_ = node.create_publisher<Ping>(node.params().get_string("output", "demo/relayed"), qos);
+    subscription_ = node.create_subscription<Ping>(node.params().get_string("input", "demo/numbers"), qos,
                                                    [this](const rt::MessagePtr<Ping>& in) { relay(in); });
     if (hold_until_subscribed_) node.create_timer(0.05, [this] { flush(); });
   }
@@ -94,7 +95,9 @@ class DemoSink : public rt::Component {
     output_ = node.params().get_string("output_file", "");
     expect_ = static_cast<uint64_t>(node.params().get_int("expect", 0, 0));
     subscription_ = node.create_subscription<Ping>(
-        node.params().get_string("input", "demo/relayed"), rt::Qos::events(), [this](const rt::MessagePtr<Ping>& m) {
+        node.params().get_string("input", "demo/relayed"),
+        rt::Qos::by_name(node.params().get_choice("qos", "events", {"sensor", "state", "map", "events", "log"})),
+        [this](const rt::MessagePtr<Ping>& m) {
           received_.push_back(m->sequence_number);
           const double latency_ms = static_cast<double>(rt::Clock::monotonic_ns() - m->send_time_ns) * 1e-6;
           node_->timing("latency").record(latency_ms);

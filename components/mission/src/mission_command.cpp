@@ -18,13 +18,14 @@ int run_one(const std::vector<std::string>& argv) {
   const bool json = args.flag("json");
   const std::string pose_source = args.get("pose-source", "");
   const double max_time = args.get_double("max-time", 0);
+  const bool quiet = args.flag("quiet");
   args.reject_unknown();
   MissionSpec spec = MissionSpec::load(args.positionals()[0]);
   if (!pose_source.empty()) spec.pose_source = pose_source;
   if (max_time > 0) spec.max_time_s = max_time;
   RunOptions options;
   options.out_dir = out;
-  options.quiet = json || args.flag("quiet");
+  options.quiet = json || quiet;
   const MissionResult r = run_mission(spec, options);
   if (json) {
     std::printf("%s\n", r.to_json(spec).dump(2).c_str());
