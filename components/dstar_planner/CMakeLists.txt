@@ -26,3 +26,4 @@ kestrel_test(dstar_planner_core_test
   DEPS kestrel_dstar_planner)
 kestrel_test(dstar_planner_facade_test SOURCES test/planner_test.cpp DEPS kestrel_dstar_planner)
 kestrel_test(dstar_planner_movingai_test SOURCES test/movingai_test.cpp DEPS kestrel_dstar_planner)
+kestrel_test(dstar_planner_cli_test SOURCES test/cli_test.cpp DEPS kestrel_common nlohmann_json::nlohmann_json)
