@@ -355,7 +355,7 @@ StereoFrame StereoRenderer::render(const Eigen::Isometry3d& T_map_camera, double
         // Isotropic mip level from the geometric mean of the footprint along and across
         // the slant (1 and 1/cos pixels): sharp grazing ground without heavy aliasing.
         const double footprint = dist_left / calib_.fx / std::sqrt(std::max(cos_left, 0.05));
-        const double albedo = textures[mat].sample(uv.x(), uv.y(), footprint);
+        const double albedo = textures[mat].sample(uv.x(), uv.y(), footprint, options_.trilinear);
         intensity = albedo * (light.ambient + light.diffuse * std::max(0.0, n.dot(light.sun_direction)));
         color = materials[mat].color;
         if (depth) depth[u] = static_cast<float>(t_hit);

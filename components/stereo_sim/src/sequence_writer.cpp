@@ -45,13 +45,14 @@ std::string euroc_camera_yaml(const StereoCalibration& c, const Eigen::Matrix4d&
   for (int r = 0; r < 4; ++r) {
     for (int col = 0; col < 4; ++col) {
       os << fmt(T(r, col));
-      if (r < 3 || col < 3) os << ", ";
+      if (col < 3) os << ", ";
     }
-    if (r < 3) os << "\n         ";
+    if (r < 3) os << ",\n         ";
   }
   os << "]\n\n"
      << "# Camera specific definitions.\n"
-     << "rate_hz: " << fmt(rate_hz) << "\n"
+     << "rate_hz: " << (rate_hz == std::floor(rate_hz) ? std::to_string(static_cast<long>(rate_hz)) : fmt(rate_hz))
+     << "\n"
      << "resolution: [" << c.width << ", " << c.height << "]\n"
      << "camera_model: pinhole\n"
      << "intrinsics: [" << fmt(c.fx) << ", " << fmt(c.fy) << ", " << fmt(c.cx) << ", " << fmt(c.cy)

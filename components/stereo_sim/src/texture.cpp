@@ -183,16 +183,20 @@ float Texture::bilinear(int level, double x, double y) const {
   return top + (bottom - top) * ay;
 }
 
-float Texture::sample(double u, double v, double footprint_m) const {
+float Texture::sample(double u, double v, double footprint_m, bool trilinear) const {
   if (uniform_) return uniform_value_;
-  const double texels = std::max(footprint_m * texels_per_m_, 1e-9);
+  const double texels = footprint_m * texels_per_m_;
+  const double x = u * texels_per_m_, y = v * texels_per_m_;
+  if (!(texels > 1.0)) return bilinear(0, x - 0.5, y - 0.5);
   const int max_level = static_cast<int>(levels_.size()) - 1;
-  if (texels <= 1.0) return bilinear(0, u * texels_per_m_ - 0.5, v * texels_per_m_ - 0.5);
   const double lod = std::min(static_cast<double>(std::log2(static_cast<float>(texels))), static_cast<double>(max_level));
+  if (!trilinear) {
+    const int l = static_cast<int>(lod + 0.5);
+    return bilinear(l, x / (1 << l) - 0.5, y / (1 << l) - 0.5);
+  }
   const int l0 = static_cast<int>(lod);
   const int l1 = std::min(l0 + 1, max_level);
   const float w = static_cast<float>(lod - l0);
-  const double x = u * texels_per_m_, y = v * texels_per_m_;
   const float s0 = bilinear(l0, x / (1 << l0) - 0.5, y / (1 << l0) - 0.5);
   if (w == 0.0f || l1 == l0) return s0;
   const float s1 = bilinear(l1, x / (1 << l1) - 0.5, y / (1 << l1) - 0.5);

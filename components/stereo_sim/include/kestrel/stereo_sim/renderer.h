@@ -47,6 +47,7 @@ struct RenderOptions {
   uint64_t noise_seed = 0;               ///< seed of the pixel noise
   double gain = 1.0;                     ///< exposure gain applied before quantisation
   double max_range = 1000.0;             ///< m; beyond this a ray sees sky
+  bool trilinear = false;                ///< trilinear texture filtering (slower, smoother)
 };
 
 struct StereoFrame {

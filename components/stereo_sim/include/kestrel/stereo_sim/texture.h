@@ -41,8 +41,9 @@ class Texture {
   static constexpr int kTextureSize = 512;
   explicit Texture(const Material& material);
   /// Reflectance at surface coordinates uv (metres), filtered for a pixel footprint of
-  /// `footprint_m` metres on the surface (trilinear mip lookup).
-  float sample(double u, double v, double footprint_m) const;
+  /// `footprint_m` metres on the surface: bilinear in the nearest mip level, or trilinear
+  /// (blend of the two nearest levels, twice the memory traffic) when `trilinear`.
+  float sample(double u, double v, double footprint_m, bool trilinear = false) const;
   bool uniform() const { return uniform_; }
 
  private:
