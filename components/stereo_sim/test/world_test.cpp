@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <fstream>
 #include <string>
 
 #include "kestrel/common/error.h"
@@ -113,3 +115,27 @@ TEST(World, OccupancyAndDistanceQueriesMatchGeometry) {
   EXPECT_FALSE(w.raycast(Vector3d(0, 0, 1), Vector3d(0, 0, 1)).has_value());
 }
 
+
+TEST(World, TrajectoryFileLoadsAndReportsErrors) {
+  const std::string path = testing::TempDir() + "kestrel_sim_traj.yaml";
+  {
+    std::ofstream out(path);
+    out << "speed: 2.0\nloop: true\nwaypoints:\n  - [0, 0, 1]\n  - [10, 0, 1]\n  - [10, 10, 1]\n";
+  }
+  const TrajectorySpec spec = load_trajectory_file(path);
+  ASSERT_EQ(spec.waypoints.size(), 3u);
+  EXPECT_TRUE(spec.loop);
+  EXPECT_DOUBLE_EQ(spec.speed, 2.0);
+  {
+    std::ofstream out(path);
+    out << "speed: 2.0\nwaypoints:\n  - [0, 0, 1]\n  - [10, 0, 1]\nsped: 3\n";
+  }
+  try {
+    load_trajectory_file(path);
+    FAIL() << "unknown key accepted";
+  } catch (const kestrel::InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(path + ":5"), std::string::npos) << e.what();
+  }
+  std::remove(path.c_str());
+  EXPECT_THROW(load_trajectory_file(path), kestrel::InputError);
+}
