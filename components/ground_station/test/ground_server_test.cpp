@@ -377,3 +377,106 @@ TEST(VoxelFrame, RoundTripsAndRejectsMalformedFrames) {
   EXPECT_EQ(added.size(), 1u);  // {1,2,3} removed then re-added; the other was already there
   EXPECT_EQ(removed.size(), 1u);
 }
+
+namespace {
+/// A browser that stops reading: raw socket, WebSocket handshake, then frames parsed by hand.
+class StalledBrowser {
+ public:
+  explicit StalledBrowser(uint16_t port) : socket_(io_) {
+    socket_.connect({asio::ip::make_address("127.0.0.1"), port});
+    const std::string req =
+        "GET /ws HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+        "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n";
+    asio::write(socket_, asio::buffer(req));
+    asio::read_until(socket_, asio::dynamic_buffer(buffer_), "\r\n\r\n");
+    buffer_.erase(0, buffer_.find("\r\n\r\n") + 4);
+  }
+  /// Reads for `ms` and returns every complete frame (opcode, payload).
+  std::vector<std::pair<int, std::string>> drain(int ms) {
+    std::vector<std::pair<int, std::string>> frames;
+    socket_.non_blocking(true);
+    const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(ms);
+    std::array<char, 65536> chunk;
+    while (std::chrono::steady_clock::now() < until) {
+      asio::error_code ec;
+      const size_t n = socket_.read_some(asio::buffer(chunk), ec);
+      if (n > 0)
+        buffer_.append(chunk.data(), n);
+      else
+        std::this_thread::sleep_for(5ms);
+      for (;;) {  // unmasked server frames, FIN set (websocketpp does not fragment)
+        if (buffer_.size() < 2) break;
+        const auto b = [&](size_t i) { return static_cast<uint8_t>(buffer_[i]); };
+        uint64_t len = b(1) & 0x7F;
+        size_t head = 2;
+        if (len == 126) {
+          if (buffer_.size() < 4) break;
+          len = (uint64_t{b(2)} << 8) | b(3);
+          head = 4;
+        } else if (len == 127) {
+          if (buffer_.size() < 10) break;
+          len = 0;
+          for (int i = 0; i < 8; ++i) len = (len << 8) | b(2 + i);
+          head = 10;
+        }
+        if (buffer_.size() < head + len) break;
+        frames.emplace_back(b(0) & 0x0F, buffer_.substr(head, len));
+        buffer_.erase(0, head + len);
+      }
+    }
+    return frames;
+  }
+
+ private:
+  asio::io_context io_;
+  asio::ip::tcp::socket socket_;
+  std::string buffer_;
+};
+}  // namespace
+
+TEST(GroundServer, StalledBrowserIsResynchronisedInsteadOfQueueingForever) {
+  WebRoot root;
+  Options o = test_options(root);
+  o.max_buffered_bytes = 64 * 1024;
+  GroundServer server(o);
+  server.start();
+  StalledBrowser browser(server.port());
+  std::this_thread::sleep_for(100ms);
+  // 40 map updates of ~20k voxels (~240 KB each) while the browser reads nothing.
+  std::vector<std::array<float, 3>> set;
+  for (int round = 0; round < 40; ++round) {
+    set.clear();
+    for (int i = 0; i < 20000; ++i) set.push_back({0.1f * (i % 200) + 0.05f, 0.1f * (i / 200) + 0.05f, 0.1f * round});
+    server.publish_voxels(set, 0.1);
+  }
+  std::this_thread::sleep_for(300ms);
+  // Now it reads again: replaying what arrived must end in exactly the server's final set.
+  // One more (tiny) change lets the server notice the drained connection and resync it.
+  std::vector<std::pair<int, std::string>> frames = browser.drain(1500);
+  set.push_back({50.05f, 50.05f, 0.05f});
+  server.publish_voxels(set, 0.1);
+  auto more = browser.drain(1500);
+  frames.insert(frames.end(), more.begin(), more.end());
+  size_t voxel_frames = 0, full_frames = 0;
+  VoxelSet replay;
+  for (const auto& [opcode, payload] : frames) {
+    if (opcode != 2) continue;
+    const auto f = decode_voxel_frame(payload);
+    ++voxel_frames;
+    if (f.kind == VoxelFrame::kFull) {
+      ++full_frames;
+      replay.clear();
+    }
+    std::vector<std::array<float, 3>> a, r;
+    apply_voxel_delta(replay, f.voxel_size, f.added, f.removed, &a, &r);
+  }
+  std::string kinds;
+  for (const auto& [opcode, payload] : frames) kinds += std::to_string(opcode) + (opcode == 2 ? (decode_voxel_frame(payload).kind == VoxelFrame::kFull ? "F" : "D") : "") + " ";
+  EXPECT_LT(voxel_frames, 41u) << "a stalled browser must not get every delta queued";
+  SCOPED_TRACE("frames: " + kinds);
+  EXPECT_GE(full_frames, 2u) << "initial snapshot + at least one resync";
+  EXPECT_EQ(replay.size(), set.size());
+  const VoxelSet expected = make_voxel_set(set, 0.1);
+  for (const auto& [k, c] : expected) EXPECT_TRUE(replay.count(k)) << c[0] << "," << c[1] << "," << c[2];
+  server.stop();
+}
