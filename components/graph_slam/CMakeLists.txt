@@ -11,4 +11,20 @@ kestrel_plugin(kestrel_graph_slam_cli SOURCES src/cli/slam_commands.cpp
 kestrel_test(graph_slam_pose_graph_test SOURCES test/pose_graph_test.cpp DEPS kestrel_graph_slam)
 kestrel_test(graph_slam_loop_closure_test SOURCES test/loop_closure_test.cpp DEPS kestrel_graph_slam)
 kestrel_test(graph_slam_test SOURCES test/graph_slam_test.cpp DEPS kestrel_graph_slam)
+kestrel_test(graph_slam_trees_test SOURCES test/graph_slam_trees_test.cpp DEPS kestrel_graph_slam)
 kestrel_test(graph_slam_map_test SOURCES test/graph_slam_map_test.cpp DEPS kestrel_graph_slam)
+# `kestrel slam run` needs the VO, the dataset readers, the rectifier and the evaluation library.
+# Those folders are configured after this one (alphabetical order), so the target is created
+# at the end of the top-level directory, when every library target is known.
+set(KESTREL_GRAPH_SLAM_DIR ${CMAKE_CURRENT_SOURCE_DIR} CACHE INTERNAL "graph_slam source folder")
+function(kestrel_graph_slam_add_run_cli)
+  if(TARGET kestrel AND TARGET kestrel_stereo_odometry AND TARGET kestrel_datasets
+     AND TARGET kestrel_stereo_depth AND TARGET kestrel_evaluation)
+    add_library(kestrel_graph_slam_run_cli OBJECT ${KESTREL_GRAPH_SLAM_DIR}/src/cli/slam_run_command.cpp)
+    target_link_libraries(kestrel_graph_slam_run_cli PUBLIC kestrel_graph_slam kestrel_stereo_odometry
+      kestrel_datasets kestrel_stereo_depth kestrel_evaluation nlohmann_json::nlohmann_json)
+    kestrel_warnings(kestrel_graph_slam_run_cli)
+    target_link_libraries(kestrel PRIVATE kestrel_graph_slam_run_cli)
+  endif()
+endfunction()
+cmake_language(DEFER DIRECTORY ${CMAKE_SOURCE_DIR} CALL kestrel_graph_slam_add_run_cli)

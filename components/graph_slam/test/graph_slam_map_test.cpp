@@ -17,6 +17,7 @@ using namespace kestrel::graph_slam::testing;
 TEST(GraphSlam, SaveLoadRelocaliseFromNonOriginStart) {
   SyntheticWorldOptions w;
   w.laps = 1.0;
+  w.max_features = 200;
   const SyntheticSequence first = make_synthetic_sequence(w);
   const auto path = temp("kestrel_slam_map.bin");
   {

@@ -9,6 +9,7 @@
 
 #include "kestrel/common/cli.h"
 #include "kestrel/common/error.h"
+#include "kestrel/common/log.h"
 #include "kestrel/graph_slam/graph_slam.h"
 #include "kestrel/graph_slam/pose_graph.h"
 #include "kestrel/graph_slam/synthetic.h"
@@ -105,6 +106,7 @@ int run_bench_slam(const std::vector<std::string>& argv) {
   const bool json = args.flag("json");
   args.reject_unknown();
   if (nodes < 50 || memory_nodes < 0) throw cli::UsageError("--nodes must be >= 50, --memory-nodes >= 0");
+  if (!log::enabled(log::Level::kDebug)) log::set_level(log::Level::kWarn);  // per-loop lines would swamp the timing
 
   SyntheticWorldOptions w;
   w.keyframes_per_lap = 150;
