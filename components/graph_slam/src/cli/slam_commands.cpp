@@ -1,6 +1,7 @@
 // CLI: `kestrel slam optimize-g2o`, `kestrel plot slam-stats`, `kestrel bench slam`.
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -79,8 +80,15 @@ long rss_bytes() {
   return -1;
 }
 
+double thread_cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
 struct DetectionRun {
   double median_ms = 0;
+  double cpu_median_ms = 0;  // thread CPU time of the whole process() call (excludes waiting for a core)
   size_t loops = 0, rejected = 0;
 };
 
@@ -88,13 +96,18 @@ struct DetectionRun {
 // last 10% of `nodes` keyframes.
 DetectionRun detection_run(const SyntheticSequence& seq, const GraphSlamOptions& options) {
   GraphSlam slam(options);
-  std::vector<double> t;
+  std::vector<double> t, cpu;
   for (size_t i = 0; i < seq.keyframes.size(); ++i) {
+    const double c0 = thread_cpu_ms();
     const SlamOutput o = slam.process(seq.keyframes[i]);
-    if (i >= seq.keyframes.size() * 9 / 10) t.push_back(o.stats.signature_ms + o.stats.loop_closure_ms);
+    if (i >= seq.keyframes.size() * 9 / 10) {
+      t.push_back(o.stats.signature_ms + o.stats.loop_closure_ms);
+      cpu.push_back(thread_cpu_ms() - c0);
+    }
   }
   DetectionRun r;
   r.median_ms = median(t);
+  r.cpu_median_ms = median(cpu);
   for (const auto& e : slam.loop_events()) (e.accepted ? r.loops : r.rejected)++;
   return r;
 }
@@ -154,6 +167,8 @@ int run_bench_slam(const std::vector<std::string>& argv) {
     j["detection_verification_median_ms"] = kestrel_run.median_ms;
     j["baseline"] = "linear word search (no FLANN index)";
     j["baseline_median_ms"] = baseline.median_ms;
+    j["process_cpu_median_ms"] = kestrel_run.cpu_median_ms;
+    j["baseline_process_cpu_median_ms"] = baseline.cpu_median_ms;
     j["speedup_vs_baseline"] = ratio;
     j["target_ms"] = 20.0;
     j["loops_accepted"] = kestrel_run.loops;
@@ -170,6 +185,8 @@ int run_bench_slam(const std::vector<std::string>& argv) {
     std::printf("loop detection + verification per keyframe at %d nodes: median %.3f ms (target < 20 ms)\n", nodes,
                 kestrel_run.median_ms);
     std::printf("baseline (linear word search): median %.3f ms  -> speed-up %.2fx\n", baseline.median_ms, ratio);
+    std::printf("thread CPU time per process() call, median: %.3f ms (baseline %.3f ms)\n", kestrel_run.cpu_median_ms,
+                baseline.cpu_median_ms);
     std::printf("loops accepted %zu, rejected %zu; linear-scan kernel: %s\n", kestrel_run.loops, kestrel_run.rejected,
                 IncrementalVocabulary::simd_path());
     if (memory_nodes > 0)
