@@ -30,3 +30,17 @@ if(TARGET kestrel_rt)
   # Message <-> cv::Mat / Eigen / calibration conversions for component adapters.
   kestrel_library(kestrel_rt_convert SOURCES src/convert/convert.cpp DEPS kestrel_rt opencv_core Eigen3::Eigen)
 endif()
+if(TARGET rt_test)
+  find_program(VALGRIND_PROGRAM valgrind)
+  if(VALGRIND_PROGRAM)
+    # RAII check of the runtime: no leaks and no memory errors in Kestrel code under memcheck.
+    add_test(NAME rt_test_valgrind
+             COMMAND ${VALGRIND_PROGRAM} --leak-check=full --errors-for-leak-kinds=definite,indirect
+                     --error-exitcode=9 --suppressions=${CMAKE_SOURCE_DIR}/tools/valgrind/cyclonedds.supp
+                     $<TARGET_FILE:rt_test>
+             WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+    kestrel_allocate_test_domain(vg_domain)
+    set_tests_properties(rt_test_valgrind PROPERTIES LABELS "valgrind;long" TIMEOUT 600
+      ENVIRONMENT "KESTREL_DOMAIN_ID=${vg_domain};CYCLONEDDS_URI=file://${CMAKE_SOURCE_DIR}/config/cyclonedds/loopback.xml")
+  endif()
+endif()
