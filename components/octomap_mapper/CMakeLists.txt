@@ -17,3 +17,13 @@ kestrel_test(octomap_mapper_stereo_test SOURCES test/fast_integrator_stereo_test
 kestrel_test(octomap_mapper_test
   SOURCES test/delta_test.cpp test/map_io_test.cpp test/mapper_test.cpp test/cli_test.cpp
   DEPS kestrel_octomap_mapper)
+
+# DDS adapter (component `octomap_mapper`) and `kestrel map save`; only when the runtime is built.
+if(TARGET kestrel_rt_convert)
+  kestrel_library(kestrel_octomap_mapper_msgs SOURCES src/component/map_messages.cpp
+                  DEPS kestrel_octomap_mapper kestrel_rt_convert)
+  target_include_directories(kestrel_octomap_mapper_msgs PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src/component)
+  kestrel_plugin(kestrel_octomap_mapper_component
+    SOURCES src/component/octomap_mapper_component.cpp src/component/map_save_command.cpp
+    DEPS kestrel_octomap_mapper kestrel_octomap_mapper_msgs kestrel_rt_convert)
+endif()

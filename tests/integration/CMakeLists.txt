@@ -17,3 +17,11 @@ target_link_libraries(kestrel_c_listener PRIVATE kestrel_msgs CycloneDDS::ddsc)
 if(TARGET kestrel_mcap)
   kestrel_test(ros2_wire_test SOURCES ros2_wire_test.cpp DEPS kestrel_rt kestrel_mcap)
 endif()
+
+if(TARGET kestrel_octomap_mapper_component)
+  kestrel_test(mapper_integration_test
+    SOURCES mapper_integration_test.cpp process_util.cpp
+    DEPS kestrel_rt kestrel_rt_convert kestrel_octomap_mapper kestrel_octomap_mapper_msgs
+    TIMEOUT 240)
+  add_dependencies(mapper_integration_test kestrel)
+endif()
