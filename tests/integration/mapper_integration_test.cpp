@@ -306,5 +306,23 @@ TEST(MapperComponent, MapSaveFailsCleanlyWithoutAMapper) {
   EXPECT_EQ(run({kestrel_bin(), "map", "save", dir + "/none.txt"}, &out, 20), 3) << out;
 }
 
+TEST(MapperComponent, BadParametersFailTheLaunchNamingTheKey) {
+  const std::string dir = tmpdir();
+  const std::pair<const char*, const char*> cases[] = {
+      {"T_base_camera: [1, 2, 3]", "T_base_camera: expected 9 (rotation) or 16"},
+      {"T_base_camera: [1, 0, 0, 0, 1, 0, 0, 0, -1]", "T_base_camera: rotation part is not a proper rotation"},
+      {"snapshot_perod_s: 1", "snapshot_perod_s: unknown parameter"},
+      {"prob_hit: 0.2", "prob_hit"}};
+  int n = 0;
+  for (const auto& [param, expect] : cases) {
+    const std::string path = dir + "/bad" + std::to_string(n++) + ".yaml";
+    write_file(path, std::string("processes:\n  - name: m\n    components:\n      - type: octomap_mapper\n"
+                                 "        parameters: {") + param + "}\n");
+    std::string out;
+    EXPECT_EQ(run({kestrel_bin(), "launch", path}, &out, 30), 3) << param << "\n" << out;
+    EXPECT_NE(out.find(expect), std::string::npos) << param << "\n" << out;
+  }
+}
+
 }  // namespace
 }  // namespace kestrel::test
