@@ -25,3 +25,10 @@ kestrel_test(stereo_sim_test
   DEPS kestrel_stereo_sim)
 kestrel_test(stereo_sim_render_test SOURCES test/renderer_test.cpp DEPS kestrel_stereo_sim)
 kestrel_test(stereo_sim_worlds_test SOURCES test/shipped_worlds_test.cpp DEPS kestrel_stereo_sim)
+
+# DDS adapter (registered component type `sim_camera`); only when the runtime is built.
+if(TARGET kestrel_rt_convert)
+  kestrel_plugin(kestrel_stereo_sim_component
+    SOURCES src/component/sim_camera_component.cpp
+    DEPS kestrel_stereo_sim kestrel_rt_convert)
+endif()

@@ -25,3 +25,11 @@ if(TARGET kestrel_octomap_mapper_component)
     TIMEOUT 240)
   add_dependencies(mapper_integration_test kestrel)
 endif()
+
+if(TARGET kestrel_stereo_sim_component)
+  kestrel_test(sim_camera_integration_test
+    SOURCES sim_camera_integration_test.cpp process_util.cpp
+    DEPS kestrel_rt kestrel_rt_convert kestrel_stereo_sim
+    TIMEOUT 300)
+  add_dependencies(sim_camera_integration_test kestrel)
+endif()
