@@ -27,3 +27,11 @@ kestrel_test(dstar_planner_core_test
 kestrel_test(dstar_planner_facade_test SOURCES test/planner_test.cpp DEPS kestrel_dstar_planner)
 kestrel_test(dstar_planner_movingai_test SOURCES test/movingai_test.cpp DEPS kestrel_dstar_planner)
 kestrel_test(dstar_planner_cli_test SOURCES test/cli_test.cpp DEPS kestrel_common nlohmann_json::nlohmann_json)
+
+# The DDS adapter (component `dstar_planner`) and `kestrel goal`; needs the runtime and the
+# mapper library (octree snapshots/deltas), which is added after this folder (alphabetical order).
+if(TARGET kestrel_rt_convert AND (NOT KESTREL_COMPONENTS OR "octomap_mapper" IN_LIST KESTREL_COMPONENTS))
+  kestrel_plugin(kestrel_dstar_planner_component
+    SOURCES src/component/dstar_planner_component.cpp src/component/goal_command.cpp
+    DEPS kestrel_dstar_planner kestrel_octomap_mapper kestrel_octomap_mapper_msgs kestrel_rt_convert)
+endif()

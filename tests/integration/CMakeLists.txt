@@ -33,3 +33,13 @@ if(TARGET kestrel_stereo_sim_component)
     TIMEOUT 300)
   add_dependencies(sim_camera_integration_test kestrel)
 endif()
+
+if(TARGET kestrel_dstar_planner_component)
+  # dstar_planner component in a real `kestrel launch` process; this process plays mapper,
+  # odometry and operator (`kestrel goal`).
+  kestrel_test(planner_integration_test
+    SOURCES planner_integration_test.cpp process_util.cpp
+    DEPS kestrel_rt kestrel_rt_convert kestrel_octomap_mapper kestrel_octomap_mapper_msgs kestrel_dstar_planner
+    TIMEOUT 240)
+  add_dependencies(planner_integration_test kestrel)
+endif()
