@@ -1,6 +1,7 @@
 # 3D D* Lite planning on the occupancy map (thesis chapter 5): pure library, CLI, tests.
 kestrel_library(kestrel_dstar_planner
   SOURCES src/grid.cpp src/search.cpp src/smoothing.cpp src/planner.cpp src/movingai.cpp src/octree_io.cpp
+          src/octree_changes.cpp
   DEPS kestrel_common Eigen3::Eigen ${OCTOMAP_LIBRARIES})
 target_include_directories(kestrel_dstar_planner PUBLIC ${OCTOMAP_INCLUDE_DIRS})
 
@@ -24,7 +25,7 @@ endif()
 kestrel_test(dstar_planner_core_test
   SOURCES test/heap_test.cpp test/grid_test.cpp test/search_test.cpp test/smoothing_test.cpp
   DEPS kestrel_dstar_planner)
-kestrel_test(dstar_planner_facade_test SOURCES test/planner_test.cpp DEPS kestrel_dstar_planner)
+kestrel_test(dstar_planner_facade_test SOURCES test/planner_test.cpp test/octree_changes_test.cpp DEPS kestrel_dstar_planner)
 kestrel_test(dstar_planner_movingai_test SOURCES test/movingai_test.cpp DEPS kestrel_dstar_planner)
 kestrel_test(dstar_planner_cli_test SOURCES test/cli_test.cpp DEPS kestrel_common nlohmann_json::nlohmann_json)
 

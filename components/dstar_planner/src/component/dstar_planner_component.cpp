@@ -14,6 +14,7 @@
 
 #include "kestrel/common/error.h"
 #include "kestrel/common/log.h"
+#include "kestrel/dstar_planner/octree_changes.h"
 #include "kestrel/dstar_planner/planner.h"
 #include "kestrel/octomap_mapper/octree_delta.h"
 #include "map_messages.h"  // kestrel_octomap_mapper_msgs: topic <-> library types
@@ -33,34 +34,10 @@ using TfMsg = tf2_msgs_msg_dds__TFMessage_;
 using PathMsg = nav_msgs_msg_dds__Path_;
 using StatusMsg = kestrel_msg_dds__PlannerStatus_;
 
-// Occupancy probability of a log-odds value: the planner's cell cost (occupied if > 0.5).
-float cost_of(float log_odds) { return static_cast<float>(1.0 - 1.0 / (1.0 + std::exp(static_cast<double>(log_odds)))); }
-
-// Pruned delta nodes are expanded voxel by voxel; below this depth a node is over 2M voxels.
-constexpr int kMinDeltaDepth = 9;
-
-// Map-resolution cell changes of an octree delta: a pruned node (depth < 16) stands for every
-// voxel of its cube (its key is the key of the cube's centre).
+// Map-resolution cell changes of an octree delta (pruned nodes expanded, octree_changes.h).
 std::vector<CellChange> changes_from_delta(const octomap_mapper::OctreeDelta& delta) {
   std::vector<CellChange> out;
-  for (const auto& r : delta.records) {
-    if (r.depth < kMinDeltaDepth)
-      throw InputError("map/delta", "leaves.depth",
-                       "pruned node of depth " + std::to_string(r.depth) + " is too large to expand (min " +
-                           std::to_string(kMinDeltaDepth) + ")");
-    const float c = cost_of(r.log_odds);
-    if (r.depth >= 16) {
-      out.push_back(CellChange::from_key(r.key[0], r.key[1], r.key[2], c));
-      continue;
-    }
-    const int span = 1 << (16 - r.depth), half = span / 2;
-    for (int dx = 0; dx < span; ++dx)
-      for (int dy = 0; dy < span; ++dy)
-        for (int dz = 0; dz < span; ++dz)
-          out.push_back(CellChange::from_key(static_cast<uint16_t>(r.key[0] - half + dx),
-                                             static_cast<uint16_t>(r.key[1] - half + dy),
-                                             static_cast<uint16_t>(r.key[2] - half + dz), c));
-  }
+  for (const auto& r : delta.records) append_node_changes(r.key[0], r.key[1], r.key[2], r.depth, r.log_odds, &out);
   return out;
 }
 
