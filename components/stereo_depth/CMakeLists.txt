@@ -28,3 +28,10 @@ if(TARGET kestrel_datasets)
   kestrel_test(stereo_depth_euroc_test SOURCES test/euroc/euroc_rectify_test.cpp
                DEPS kestrel_stereo_depth kestrel_datasets)
 endif()
+
+# DDS adapter (registered component type `stereo_depth`); only when the runtime is built.
+if(TARGET kestrel_rt_convert)
+  kestrel_plugin(kestrel_stereo_depth_component
+    SOURCES src/component/stereo_depth_component.cpp
+    DEPS kestrel_stereo_depth kestrel_rt_convert)
+endif()

@@ -43,3 +43,12 @@ if(TARGET kestrel_dstar_planner_component)
     TIMEOUT 240)
   add_dependencies(planner_integration_test kestrel)
 endif()
+
+if(TARGET kestrel_stereo_depth_component)
+  # stereo_depth component in a real `kestrel launch` process; this process plays the camera.
+  kestrel_test(stereo_depth_integration_test
+    SOURCES stereo_depth_integration_test.cpp process_util.cpp
+    DEPS kestrel_rt kestrel_rt_convert kestrel_stereo_depth
+    TIMEOUT 240)
+  add_dependencies(stereo_depth_integration_test kestrel)
+endif()
