@@ -9,3 +9,11 @@ kestrel_plugin(kestrel_stereo_odometry_cli SOURCES src/cli/odometry_command.cpp
 kestrel_test(stereo_odometry_test
   SOURCES test/motion_estimator_test.cpp test/kalman_test.cpp test/stereo_odometry_test.cpp
   DEPS kestrel_stereo_odometry)
+
+# DDS adapter (registered component type `stereo_odometry`); only when the runtime and the
+# rectifier (kestrel_stereo_depth) are built.
+if(TARGET kestrel_rt_convert AND TARGET kestrel_stereo_depth)
+  kestrel_plugin(kestrel_stereo_odometry_component
+    SOURCES src/component/stereo_odometry_component.cpp
+    DEPS kestrel_stereo_odometry kestrel_stereo_depth kestrel_rt_convert)
+endif()

@@ -52,3 +52,13 @@ if(TARGET kestrel_stereo_depth_component)
     TIMEOUT 240)
   add_dependencies(stereo_depth_integration_test kestrel)
 endif()
+
+if(TARGET kestrel_stereo_odometry_component AND TARGET kestrel_stereo_sim)
+  # stereo_odometry component in a real `kestrel launch` process; this process plays the camera
+  # (frames rendered along experiment1's trajectory, lockstep) and checks /odom and /tf.
+  kestrel_test(odometry_integration_test
+    SOURCES odometry_integration_test.cpp process_util.cpp
+    DEPS kestrel_rt kestrel_rt_convert kestrel_stereo_odometry kestrel_stereo_sim
+    TIMEOUT 240)
+  add_dependencies(odometry_integration_test kestrel)
+endif()
