@@ -62,3 +62,12 @@ if(TARGET kestrel_stereo_odometry_component AND TARGET kestrel_stereo_sim)
     TIMEOUT 240)
   add_dependencies(odometry_integration_test kestrel)
 endif()
+
+if(TARGET kestrel_recorder_cli AND TARGET kestrel_demo_components)
+  # `kestrel record` / `kestrel play` against demo_source / demo_sink in real launches.
+  kestrel_test(record_play_integration_test
+    SOURCES record_play_test.cpp process_util.cpp
+    DEPS kestrel_rt kestrel_mcap
+    TIMEOUT 180)
+  add_dependencies(record_play_integration_test kestrel)
+endif()
