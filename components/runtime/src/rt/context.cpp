@@ -215,7 +215,12 @@ void Context::timer_loop() {
     for (auto& kv : timers_) {
       Timer& t = kv.second;
       if (t.next > now) continue;
-      t.strand->post(t.fn);
+      if (!t.pending->exchange(true)) {
+        t.strand->post([pending = t.pending, fn = t.fn] {
+          pending->store(false);
+          fn();
+        });
+      }
       const auto period =
           std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(t.period_s));
       t.next += period;

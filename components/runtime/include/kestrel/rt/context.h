@@ -96,6 +96,9 @@ class Context {
     Strand* strand;
     std::function<void()> fn;
     std::chrono::steady_clock::time_point next;
+    // A tick still waiting on its strand: further ticks are dropped, not queued, so a
+    // callback slower than its period runs back to back at its own speed without a backlog.
+    std::shared_ptr<std::atomic<bool>> pending = std::make_shared<std::atomic<bool>>(false);
   };
   std::mutex timer_mutex_;
   std::condition_variable timer_wake_;
