@@ -1,5 +1,6 @@
 # Dataset readers (EuRoC ASL, KITTI odometry) behind one StereoSource interface, and
-# playback scheduling. Pure library: no DDS (the `dataset play` adapter lives in runtime).
+# playback scheduling. Pure library: no DDS. The DDS adapter (component `dataset_player` and
+# `kestrel dataset play`) is the separate plugin kestrel_datasets_component below.
 kestrel_library(kestrel_datasets
   SOURCES
     src/indexed_stream.cpp
@@ -22,3 +23,9 @@ kestrel_test(datasets_test
     test/euroc_writer_test.cpp
     test/cli_test.cpp
   DEPS kestrel_datasets nlohmann_json::nlohmann_json)
+
+if(TARGET kestrel_rt_convert)
+  kestrel_plugin(kestrel_datasets_component
+    SOURCES src/component/dataset_player_component.cpp src/component/play_command.cpp
+    DEPS kestrel_datasets kestrel_rt_convert)
+endif()

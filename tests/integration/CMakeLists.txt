@@ -71,3 +71,13 @@ if(TARGET kestrel_recorder_cli AND TARGET kestrel_demo_components)
     TIMEOUT 180)
   add_dependencies(record_play_integration_test kestrel)
 endif()
+
+if(TARGET kestrel_datasets_component)
+  # `kestrel dataset play` in a child process; this process subscribes, acknowledges (lockstep)
+  # and checks frames, stamps, calibration and ground truth against the EuRoC excerpt.
+  kestrel_test(dataset_player_integration_test
+    SOURCES dataset_player_integration_test.cpp process_util.cpp
+    DEPS kestrel_rt kestrel_rt_convert kestrel_datasets
+    TIMEOUT 240)
+  add_dependencies(dataset_player_integration_test kestrel)
+endif()

@@ -172,6 +172,10 @@ StereoCalibration euroc_stereo_calibration(const EurocCamera& left, const EurocC
   fill(left, &calib.left);
   fill(right, &calib.right);
   const Eigen::Isometry3d T_right_left = right.T_body_sensor.inverse() * left.T_body_sensor;
+  // cv::stereoRectify asserts (aborts the process) on a zero baseline; report it as bad input.
+  const double baseline = T_right_left.translation().norm();
+  if (!std::isfinite(baseline) || baseline < 1e-6)
+    throw InputError("cam1 sensor.yaml", "T_BS", "cam0 and cam1 extrinsics give a zero stereo baseline");
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 3; ++c) calib.R_left_to_right[3 * r + c] = T_right_left.linear()(r, c);
     calib.T_left_to_right[r] = T_right_left.translation()(r);
@@ -230,7 +234,11 @@ EurocSource::EurocSource(const std::string& dir, const EurocOptions& options)
     if (left.width != right.width || left.height != right.height)
       throw InputError(yaml1, "resolution", "differs from cam0 (" + std::to_string(left.width) + "x" +
                                                 std::to_string(left.height) + ")");
-    impl_->calibration = euroc_stereo_calibration(left, right, options.rectify_alpha);
+    try {
+      impl_->calibration = euroc_stereo_calibration(left, right, options.rectify_alpha);
+    } catch (const InputError&) {  // only the zero-baseline check throws: name the file
+      throw InputError(yaml1, "T_BS", "cam0 and cam1 extrinsics give a zero stereo baseline");
+    }
     impl_->T_body_left = left.T_body_sensor;
   }
   auto& stream = impl_->stream;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <regex>
 
@@ -190,6 +191,19 @@ INSTANTIATE_TEST_SUITE_P(
                       YamlCase{"bad_resolution", R"(\[752, 480\])", "[752]", "resolution"},
                       YamlCase{"not_a_rotation", R"(0\.0125552670891)", "0.5", "T_BS.data"}),
     [](const ::testing::TestParamInfo<YamlCase>& info) { return std::string(info.param.name); });
+
+// Identical cam0/cam1 extrinsics (zero baseline) used to abort inside cv::stereoRectify
+// (found by tests/fuzz, regressions/euroc/identical_cam_extrinsics.yaml).
+TEST_F(EurocBadInput, ZeroBaselineIsAnInputErrorNotAnAbort) {
+  std::filesystem::copy_file(yaml("cam0"), yaml("cam1"), std::filesystem::copy_options::overwrite_existing);
+  try {
+    EurocSource source(tmp_.path());
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.source(), yaml("cam1")) << e.what();
+    EXPECT_EQ(e.field(), "T_BS") << e.what();
+  }
+}
 
 TEST_F(EurocBadInput, YamlSyntaxErrorNamesTheFile) {
   replace_in(yaml("cam0"), R"(intrinsics: \[)", "intrinsics: [[");
