@@ -28,3 +28,23 @@ function(kestrel_graph_slam_add_run_cli)
   endif()
 endfunction()
 cmake_language(DEFER DIRECTORY ${CMAKE_SOURCE_DIR} CALL kestrel_graph_slam_add_run_cli)
+
+# DDS adapter (registered component type `graph_slam`, src/component/): its own VO front end
+# needs stereo_odometry (+ features) and the rectifier (stereo_depth). The OBJECT library is
+# declared here, so tests/integration sees the target and kestrel links it; the libraries of
+# the later folders are linked by a deferred call once they exist.
+set(KESTREL_GRAPH_SLAM_COMPONENT_ENABLED TRUE)
+foreach(dep stereo_odometry stereo_depth features)
+  if(NOT EXISTS ${CMAKE_SOURCE_DIR}/components/${dep}/CMakeLists.txt OR
+     (KESTREL_COMPONENTS AND NOT dep IN_LIST KESTREL_COMPONENTS))
+    set(KESTREL_GRAPH_SLAM_COMPONENT_ENABLED FALSE)
+  endif()
+endforeach()
+if(KESTREL_GRAPH_SLAM_COMPONENT_ENABLED AND TARGET kestrel_rt_convert)
+  kestrel_plugin(kestrel_graph_slam_component SOURCES src/component/graph_slam_component.cpp
+    DEPS kestrel_graph_slam kestrel_rt_convert)
+  function(kestrel_graph_slam_link_component)
+    target_link_libraries(kestrel_graph_slam_component PUBLIC kestrel_stereo_odometry kestrel_stereo_depth)
+  endfunction()
+  cmake_language(DEFER DIRECTORY ${CMAKE_SOURCE_DIR} CALL kestrel_graph_slam_link_component)
+endif()

@@ -81,3 +81,14 @@ if(TARGET kestrel_datasets_component)
     TIMEOUT 240)
   add_dependencies(dataset_player_integration_test kestrel)
 endif()
+
+if(TARGET kestrel_graph_slam_component AND TARGET kestrel_stereo_sim)
+  # graph_slam component in a real `kestrel launch` process; this process plays the camera
+  # (frames rendered along four_trees' trajectory, lockstep on /slam/pose) and checks
+  # /slam/pose, /tf (map -> odom), /slam/graph, timings and a corrupt frame.
+  kestrel_test(slam_integration_test
+    SOURCES slam_integration_test.cpp process_util.cpp
+    DEPS kestrel_rt kestrel_rt_convert kestrel_stereo_sim
+    TIMEOUT 240)
+  add_dependencies(slam_integration_test kestrel)
+endif()

@@ -14,27 +14,11 @@
 #include "kestrel/graph_slam/graph_slam.h"
 #include "kestrel/stereo_depth/rectifier.h"
 #include "kestrel/stereo_odometry/stereo_odometry.h"
+#include "../vo_keyframe.h"
 
 namespace {
 
 using namespace kestrel;
-
-graph_slam::Keyframe to_slam_keyframe(const stereo_odometry::Keyframe& k, const graph_slam::Matrix6d& covariance,
-                                      const stereo_odometry::OdometryResult& r) {
-  graph_slam::Keyframe out;
-  out.id = k.id;
-  out.stamp = k.t;
-  out.T_odom_base = k.T_odom_base;
-  out.covariance = covariance;
-  out.descriptors = k.descriptors;
-  out.keypoints = k.keypoints;
-  out.points_camera.reserve(k.points_camera.size());
-  for (const auto& p : k.points_camera)
-    out.points_camera.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
-  out.keypoint_ms = r.timings.detect_ms;
-  out.descriptor_ms = r.timings.describe_ms;
-  return out;
-}
 
 double ate_rmse(const Trajectory& gt, const Trajectory& est) {
   evaluation::AssociationOptions ao;
@@ -64,7 +48,7 @@ int run_slam(const std::vector<std::string>& argv) {
   graph_slam::GraphSlam slam(so);
 
   Trajectory vo_traj, keyframe_stamps;
-  graph_slam::Matrix6d since_keyframe = graph_slam::Matrix6d::Zero();
+  graph_slam::KeyframeCovariance since_keyframe;
   size_t frames = 0, lost = 0;
   Progress progress("slam run", source->stats().paired, json);
   while (auto sample = source->next()) {
@@ -74,14 +58,10 @@ int run_slam(const std::vector<std::string>& argv) {
     const auto r = vo.process(t, left, right);
     ++frames;
     if (r.status != stereo_odometry::TrackingStatus::kOk) ++lost;
-    // First-order accumulation of the frame-to-frame covariance between keyframes.
-    since_keyframe += r.delta_covariance;
+    since_keyframe.add(r);
     vo_traj.push_back({t, r.T_odom_base});
     if (r.is_keyframe) {
-      graph_slam::Matrix6d cov = since_keyframe;
-      if (!(cov.diagonal().array() > 0).all()) cov.setZero();  // fall back to the default sigmas
-      slam.process(to_slam_keyframe(vo.last_keyframe(), cov, r));
-      since_keyframe.setZero();
+      slam.process(graph_slam::to_slam_keyframe(vo.last_keyframe(), since_keyframe.take(), r));
     }
     progress.update(frames);
   }
