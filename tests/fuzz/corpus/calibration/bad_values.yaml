@@ -1,0 +1,4 @@
+%YAML:1.0
+width: 0
+height: -1
+fx: .nan
