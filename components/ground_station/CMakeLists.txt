@@ -10,6 +10,15 @@ kestrel_plugin(kestrel_ground_cli SOURCES src/cli/ground_command.cpp DEPS kestre
 target_compile_definitions(kestrel_ground_cli PRIVATE
   KESTREL_GROUND_WEB_ROOT="${CMAKE_CURRENT_SOURCE_DIR}/web")
 
+# Live mode: the DDS binding (needs the runtime and the octomap_mapper message helpers; that
+# folder is configured after this one, hence the component-list test instead of if(TARGET)).
+if(TARGET kestrel_rt_convert AND (NOT KESTREL_COMPONENTS OR "octomap_mapper" IN_LIST KESTREL_COMPONENTS))
+  kestrel_plugin(kestrel_ground_live SOURCES src/live/ground_live.cpp
+                 DEPS kestrel_ground kestrel_rt kestrel_octomap_mapper_msgs)
+  target_link_libraries(kestrel_ground_cli PUBLIC kestrel_ground_live)
+  target_compile_definitions(kestrel_ground_cli PRIVATE KESTREL_GROUND_LIVE=1)
+endif()
+
 # The page: three.js + esbuild from npm, bundled into web/dist/app.js (committed, minified, so
 # a machine without node still serves it). Rebuilt when node/npm are present and a source changes.
 find_program(KESTREL_NPM npm)

@@ -92,3 +92,14 @@ if(TARGET kestrel_graph_slam_component AND TARGET kestrel_stereo_sim)
     TIMEOUT 240)
   add_dependencies(slam_integration_test kestrel)
 endif()
+
+if(TARGET kestrel_ground_live)
+  find_package(websocketpp REQUIRED)
+  # `kestrel ground` live mode fed by DDS publishers in the test process; checked over HTTP/WebSocket.
+  kestrel_test(ground_live_integration_test
+    SOURCES ground_live_test.cpp process_util.cpp
+    DEPS kestrel_rt kestrel_octomap_mapper kestrel_octomap_mapper_msgs kestrel_ground websocketpp::websocketpp
+    TIMEOUT 120)
+  target_compile_definitions(ground_live_integration_test PRIVATE ASIO_STANDALONE)
+  add_dependencies(ground_live_integration_test kestrel)
+endif()

@@ -9,6 +9,9 @@
 #include "kestrel/common/cli.h"
 #include "kestrel/ground_station/demo_source.h"
 #include "kestrel/ground_station/ground_server.h"
+#ifdef KESTREL_GROUND_LIVE
+#include "../live/ground_live.h"
+#endif
 
 #ifndef KESTREL_GROUND_WEB_ROOT
 #define KESTREL_GROUND_WEB_ROOT ""
@@ -18,6 +21,25 @@ namespace {
 
 std::atomic<int> g_signal{0};
 void on_signal(int sig) { g_signal = sig; }
+
+#ifdef KESTREL_GROUND_LIVE
+int run_live_mode(const kestrel::ground::Options& opt, double duration, int domain) {
+  kestrel::ground::GroundServer server(opt);
+  server.start();
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  std::printf("kestrel ground: serving http://%s:%u/ (live DDS, web root %s)\n",
+              opt.bind_address == "0.0.0.0" ? "127.0.0.1" : opt.bind_address.c_str(), server.port(),
+              opt.web_root.c_str());
+  std::fflush(stdout);
+  kestrel::ground::run_live(server, g_signal, duration, domain);
+  server.stop();
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+  std::printf("kestrel ground: stopped (%zu goals received)\n", server.received_goals().size());
+  return g_signal == SIGINT ? kestrel::cli::kInterrupted : kestrel::cli::kOk;
+}
+#endif
 
 int run_ground(const std::vector<std::string>& argv) {
   kestrel::cli::Args args(argv, {"demo"});
@@ -32,11 +54,13 @@ int run_ground(const std::vector<std::string>& argv) {
   const double duration = args.get_double("duration", 0);
   const double reset_after = args.get_double("reset-after", 0);
   const long seed = args.get_int("seed", 1);
+  const long domain = args.get_int("domain", -1);
   args.reject_unknown();
   if (!(rate > 0 && rate <= 200)) throw kestrel::cli::UsageError("--rate must be in (0, 200] Hz");
-  if (!demo)
-    throw kestrel::cli::UsageError(
-        "only --demo is available here; the live DDS feed is bound by the ground-station DDS adapter");
+#ifndef KESTREL_GROUND_LIVE
+  if (!demo) throw kestrel::cli::UsageError("this build has no live DDS mode (needs the runtime); use --demo");
+#endif
+  if (!demo) return run_live_mode(opt, duration, static_cast<int>(domain));
 
   kestrel::ground::GroundServer server(opt);
   kestrel::ground::DemoOptions demo_opt;
@@ -91,9 +115,12 @@ int run_ground(const std::vector<std::string>& argv) {
 }  // namespace
 
 KESTREL_REGISTER_COMMAND(
-    "ground", "Ground-station web page (three.js) with a synthetic demo feed",
+    "ground", "Ground-station web page (three.js): live DDS feed or a synthetic demo",
+    "kestrel ground [--port 8080] [--bind 0.0.0.0] [--web-root DIR] [--duration S] [--domain N]\n"
     "kestrel ground --demo [--port 8080] [--bind 0.0.0.0] [--web-root DIR] [--rate 20] [--duration S]\n"
     "               [--reset-after S] [--seed N]\n"
+    "  Without --demo: map (/map/snapshot + /map/delta), /odom, /planner/path(_raw), /planner/status and\n"
+    "  /kestrel/stats from DDS; goals from the page are published on /goal_pose.\n"
     "  Serves the ground-station page on http://HOST:PORT/ and feeds it a synthetic growing map and a\n"
     "  vehicle flying planned paths. Goals sent from the page are printed (\"goal received: ...\") and\n"
     "  listed at /api/goals. --port 0 picks a free port (printed). --reset-after restarts the demo\n"
