@@ -55,12 +55,34 @@ OctreeSnapshot make_snapshot(const octomap::OcTree& tree, uint64_t sequence, boo
   return s;
 }
 
+namespace {
+// OctoMap's binary stream is a pre-order list of 2-byte child masks (2 bits per child; 11 =
+// the child has children of its own). readBinaryData trusts it and recurses without bound on
+// hostile input, so check the structure first: at most 16 levels, and exactly the bytes given.
+bool valid_binary_stream(const std::string& data, size_t* pos, int depth) {
+  if (depth > 16 || *pos + 2 > data.size()) return false;
+  const auto lo = static_cast<uint8_t>(data[*pos]);
+  const auto hi = static_cast<uint8_t>(data[*pos + 1]);
+  *pos += 2;
+  for (int i = 0; i < 8; ++i) {
+    const uint8_t bits = static_cast<uint8_t>(((i < 4 ? lo : hi) >> (2 * (i % 4))) & 3);
+    if (bits == 3 && !valid_binary_stream(data, pos, depth + 1)) return false;
+  }
+  return true;
+}
+}  // namespace
+
 std::unique_ptr<octomap::OcTree> tree_from_snapshot(const OctreeSnapshot& snapshot) {
   if (snapshot.id != "OcTree") throw InputError("snapshot", "id", "unsupported tree type '" + snapshot.id + "'");
   if (!(snapshot.resolution > 0.0) || !std::isfinite(snapshot.resolution))
     throw InputError("snapshot", "resolution", "must be a positive finite number");
   auto tree = std::make_unique<octomap::OcTree>(snapshot.resolution);
   if (snapshot.data.empty()) return tree;
+  if (snapshot.binary) {
+    size_t pos = 0;
+    if (!valid_binary_stream(snapshot.data, &pos, 0) || pos != snapshot.data.size())
+      throw InputError("snapshot", "data", "malformed binary OctoMap stream (bad child masks, depth or length)");
+  }
   std::istringstream in(snapshot.data, std::ios::binary);
   if (snapshot.binary)
     tree->readBinaryData(in);
