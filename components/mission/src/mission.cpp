@@ -16,6 +16,7 @@
 #include "kestrel/common/parameters.h"
 #include "kestrel/common/progress.h"
 #include "kestrel/common/trajectory_io.h"
+#include "kestrel/dstar_planner/octree_changes.h"
 #include "kestrel/dstar_planner/planner.h"
 #include "kestrel/octomap_mapper/map_render.h"
 #include "kestrel/octomap_mapper/mapper.h"
@@ -43,27 +44,10 @@ Eigen::Vector3d read_vec3(const Parameters& p, const std::string& key, const Eig
   return Eigen::Vector3d(v[0], v[1], v[2]);
 }
 
-// Occupancy probability of a log-odds value: the planner's cell cost (occupied if > 0.5).
-float cost_of(float log_odds) { return static_cast<float>(1.0 - 1.0 / (1.0 + std::exp(static_cast<double>(log_odds)))); }
-
-// Map-resolution cell changes from an octree delta: a pruned node (depth < 16) stands for every
-// leaf of its cube.
+// Map-resolution cell changes from an octree delta (the planner library expands pruned nodes).
 void append_changes(const octomap_mapper::OctreeDelta& delta, std::vector<planning::CellChange>* out) {
-  for (const auto& r : delta.records) {
-    const float c = cost_of(r.log_odds);
-    if (r.depth >= 16) {
-      out->push_back(planning::CellChange::from_key(r.key[0], r.key[1], r.key[2], c));
-      continue;
-    }
-    const int span = 1 << (16 - r.depth);
-    const int half = span / 2;
-    for (int dx = 0; dx < span; ++dx)
-      for (int dy = 0; dy < span; ++dy)
-        for (int dz = 0; dz < span; ++dz)
-          out->push_back(planning::CellChange::from_key(static_cast<uint16_t>(r.key[0] - half + dx),
-                                                        static_cast<uint16_t>(r.key[1] - half + dy),
-                                                        static_cast<uint16_t>(r.key[2] - half + dz), c));
-  }
+  for (const auto& r : delta.records)
+    planning::append_node_changes(r.key[0], r.key[1], r.key[2], r.depth, r.log_odds, out);
 }
 
 // The ground is known to be solid everywhere (also where the camera has not looked yet).
