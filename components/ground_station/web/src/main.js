@@ -142,6 +142,7 @@ function renderHealth(components) {
 }
 function renderPlanner(st) {
   if (!st || typeof st !== "object") return;
+  state.planner = st; // the planner's own view (its goal, state), for tests and debugging
   const parts = [];
   if (st.state) parts.push(String(st.state));
   if (typeof st.path_length_m === "number") parts.push(`${fmt(st.path_length_m, 1)} m`);
@@ -179,6 +180,7 @@ function onJson(msg) {
       smoothPath.set(msg.smoothed);
       state.rawPathPoints = msg.raw.length;
       state.pathPoints = msg.smoothed.length;
+      state.pathEnd = msg.smoothed.length ? msg.smoothed[msg.smoothed.length - 1] : null;
       break;
     case "goal": {
       const [x, y, z] = msg.p;
