@@ -1,6 +1,7 @@
-# Graph SLAM loop-closure sequence: 2.5 laps counter-clockwise around the four similar-looking trees of the
-# four_trees world (≈ 41 m per lap, 102.8 m in all), inside the hedge. The trees look alike on purpose (perceptual aliasing): a
-# loop edge between different trees is a false positive that geometric verification must reject.
+# Graph SLAM loop-closure sequence: 2.5 laps counter-clockwise around the four similar-looking trees
+# of the four_trees world (≈ 41 m per lap, 102.8 m in all), inside the hedge. The trees look alike on
+# purpose (perceptual aliasing): a loop edge between different trees is a false positive that
+# geometric verification must reject.
 # Clearance: the waypoint polyline keeps >= 1 m (horizontally) from every crown and >= 2.3 m from every
 # trunk, and 4 m from the hedge.
 # Render: kestrel sim sequence --world four_trees --trajectory config/trajectories/slam_four_trees.yaml \
