@@ -110,6 +110,8 @@ class SimCameraComponent : public rt::Component {
         ack_status_ = node.create_subscription<PlannerStatus>(
             ack_topic, ack_qos,
             [this](const rt::MessagePtr<PlannerStatus>& m) { on_ack(rt::to_ns(m->source_stamp)); });
+      else if (ack_type == "pose_stamped" && vehicle_mode_ && node.resolve(ack_topic) == node.resolve("/sim/vehicle_pose"))
+        pose_is_ack_ = true;  // one subscription: the new pose must be in before the next frame renders
       else if (ack_type == "pose_stamped")
         ack_pose_ = node.create_subscription<PoseStamped>(
             ack_topic, ack_qos, [this](const rt::MessagePtr<PoseStamped>& m) { on_ack(rt::to_ns(m->header.stamp)); });
@@ -203,6 +205,7 @@ class SimCameraComponent : public rt::Component {
     try {
       vehicle_pose_ = rt::to_isometry(m.pose, "/sim/vehicle_pose.pose");
       have_vehicle_pose_ = true;
+      if (pose_is_ack_) on_ack(rt::to_ns(m.header.stamp));
     } catch (const InputError& e) {
       KLOG_WARN(node_->name(), "dropped vehicle pose: " << e.what());
       node_->set_status(std::string("bad vehicle pose: ") + e.what());
@@ -300,6 +303,7 @@ class SimCameraComponent : public rt::Component {
   std::shared_ptr<rt::Subscription<PlannerStatus>> ack_status_;
   std::shared_ptr<rt::Subscription<Frame>> ack_frame_;
   double rate_hz_ = 20.0;
+  bool pose_is_ack_ = false;  // lockstep on the vehicle pose itself (vehicle_sim)
   bool vehicle_mode_ = false, exit_at_end_ = true, lockstep_ = false, publish_depth_ = false, reuse_render_ = false;
   double ack_timeout_s_ = 2.0;
   uint32_t wait_subscribers_ = 0;
