@@ -235,6 +235,7 @@ void ncc_band(const cv::Mat& L, const cv::Mat& R, const cv::Mat& Rrev, const Dis
 struct Workspace {
   std::vector<uint8_t> bytes, bytes2;
   std::vector<uint16_t> words, row_sum;
+  detail::SgmFusedWorkspace fused;
 };
 class WorkspaceLease {
  public:
@@ -317,6 +318,14 @@ class SgmCostSource {
     }
   }
 
+  bool census() const { return o_.sgm_cost == SgmCost::kCensus; }
+  void planes(int y, const uint8_t* l[4], const uint8_t* r[4]) const {
+    for (int p = 0; p < 4; ++p) {
+      l[p] = lp_[p].ptr(y);
+      r[p] = rp_[p].ptr(y);
+    }
+  }
+
   void row(int y, uint8_t* cost) const {
     if (o_.sgm_cost == SgmCost::kCensus) {
       const uint8_t* l[4] = {lp_[0].ptr(y), lp_[1].ptr(y), lp_[2].ptr(y), lp_[3].ptr(y)};
@@ -379,6 +388,18 @@ void sgm_band(const SgmCostSource& src, int W, const DisparityOptions& o, Isa is
   const bool diag = o.sgm_paths == 8;
   // Reused between calls: avoids page-faulting tens of MB per frame.
   WorkspaceLease ws;
+  if (isa == Isa::kAvx2) {
+    detail::SgmFusedCost fc;
+    fc.census = src.census();
+    fc.census_invalid = 31;
+    fc.planes = [&](int y, const uint8_t* l[4], const uint8_t* r[4]) { src.planes(y, l, r); };
+    fc.row = [&](int y, uint8_t* c) { src.row(y, c); };
+    detail::SelectScratch scratch;
+    if (detail::sgm_band_fused_avx2(fc, W, D, o.min_disparity, o.p1, o.p2, o.sgm_paths == 8, band.work_begin,
+                                    band.work_end, band.out_begin, band.out_end, select_params(o, W, 0),
+                                    disp->ptr<float>(0), disp->step1(), &ws->fused, &scratch))
+      return;
+  }
   std::vector<uint8_t>& cost = ws->bytes;
   std::vector<uint8_t>& down8 = ws->bytes2;
   std::vector<uint16_t>& down16 = ws->words;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <type_traits>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
@@ -628,7 +629,328 @@ __attribute__((target("avx2"))) void sgm_path_row_avx2(const PathRowArgs& a) {
 }
 #endif  // AVX2 row
 
+// ---------------------------------------------------------------- fused AVX2 SGM
+#if defined(KESTREL_STEREO_AVX2)
+#define KESTREL_AVX2 __attribute__((target("avx2")))
+
+// Path costs of one pixel padded to NV * 32 disparity lanes. Lanes >= D are forced to 255,
+// which is exactly the scalar kernel's pad byte after the last disparity, so the k + 1
+// neighbour of the last real disparity and the path minimum come out identical.
+template <int NV>
+struct FusedCtx {
+  int W = 0, D = 0, min_d = 0;
+  __m256i p1, p2, tail;  // tail: 255 in lanes >= D of the last vector, else 0
+  __m256i ones255;
+};
+
+KESTREL_AVX2 inline uint8_t hmin32_epu8(__m256i v) {
+  __m128i m = _mm_min_epu8(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+  m = _mm_min_epu8(m, _mm_srli_epi16(m, 8));  // high bytes become 0 -> u16 lanes hold the pair minimum
+  return static_cast<uint8_t>(_mm_cvtsi128_si32(_mm_minpos_epu16(m)));
+}
+
+// One path step: lr = c + min(lp, lp[k-1] + P1, lp[k+1] + P1, min_lp + P2) - min_lp, with the
+// neighbours already shifted into lm / lq. Returns the new minimum.
+template <int NV>
+KESTREL_AVX2 inline uint8_t fused_step(const FusedCtx<NV>& f, const __m256i* c, const __m256i* l0, const __m256i* lm,
+                                       const __m256i* lq, uint8_t min_lp, __m256i* out) {
+  const __m256i mlp = _mm256_set1_epi8(static_cast<char>(min_lp));
+  const __m256i cap = _mm256_adds_epu8(mlp, f.p2);
+  __m256i vmin = f.ones255;
+  for (int j = 0; j < NV; ++j) {
+    __m256i t = _mm256_min_epu8(l0[j], _mm256_min_epu8(_mm256_adds_epu8(lm[j], f.p1), _mm256_adds_epu8(lq[j], f.p1)));
+    t = _mm256_sub_epi8(_mm256_min_epu8(t, cap), mlp);
+    __m256i v = _mm256_add_epi8(c[j], t);
+    if (j == NV - 1) v = _mm256_or_si256(v, f.tail);
+    out[j] = v;
+    vmin = _mm256_min_epu8(vmin, v);
+  }
+  return hmin32_epu8(vmin);
+}
+
+// Step from a stored predecessor (vertical/diagonal paths): pads at p[-1] and p[NV*32] are 255.
+template <int NV>
+KESTREL_AVX2 inline uint8_t fused_step_mem(const FusedCtx<NV>& f, const __m256i* c, const uint8_t* p, uint8_t min_lp,
+                                           __m256i* out) {
+  __m256i l0[NV], lm[NV], lq[NV];
+  for (int j = 0; j < NV; ++j) {
+    l0[j] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + 32 * j));
+    lm[j] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + 32 * j - 1));
+    lq[j] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + 32 * j + 1));
+  }
+  return fused_step(f, c, l0, lm, lq, min_lp, out);
+}
+
+// Step from the predecessor held in registers (horizontal paths): shifting by one lane in
+// registers avoids reloading a just-stored row at a one-byte offset (store-forwarding stall).
+template <int NV>
+KESTREL_AVX2 inline uint8_t fused_step_reg(const FusedCtx<NV>& f, const __m256i* c, __m256i* state, uint8_t min_lp) {
+  __m256i lm[NV], lq[NV];
+  for (int j = 0; j < NV; ++j) {
+    const __m256i before = j == 0 ? f.ones255 : state[j - 1];
+    const __m256i after = j == NV - 1 ? f.ones255 : state[j + 1];
+    lm[j] = _mm256_alignr_epi8(state[j], _mm256_permute2x128_si256(before, state[j], 0x21), 15);
+    lq[j] = _mm256_alignr_epi8(_mm256_permute2x128_si256(state[j], after, 0x21), state[j], 1);
+  }
+  __m256i out[NV];
+  const uint8_t m = fused_step(f, c, state, lm, lq, min_lp, out);
+  for (int j = 0; j < NV; ++j) state[j] = out[j];
+  return m;
+}
+
+KESTREL_AVX2 inline __m256i popcnt8_avx2_lut(__m256i v, __m256i lut, __m256i m4) {
+  return _mm256_add_epi8(_mm256_shuffle_epi8(lut, _mm256_and_si256(v, m4)),
+                         _mm256_shuffle_epi8(lut, _mm256_and_si256(_mm256_srli_epi16(v, 4), m4)));
+}
+
+// Cost vectors of one pixel, computed from census planes (or loaded from a BT cost row).
+template <int NV>
+struct FusedCostRow {
+  bool census = true;
+  const uint8_t* l[4] = {};
+  const uint8_t* r[4] = {};
+  const uint8_t* row = nullptr;  // BT: W x D
+  int invalid = 31;
+
+  KESTREL_AVX2 void at(const FusedCtx<NV>& f, int x, __m256i* c) const {
+    if (!census) {
+      for (int j = 0; j < NV; ++j)
+        c[j] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(row + static_cast<size_t>(x) * f.D + 32 * j));
+      return;
+    }
+    const __m256i lut = _mm256_setr_epi8(0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4, 0, 1, 1, 2, 1, 2, 2, 3, 1,
+                                         2, 2, 3, 2, 3, 3, 4);
+    const __m256i m4 = _mm256_set1_epi8(0x0F);
+    const int j0 = f.W - 1 - x + f.min_d;
+    __m256i lv[4];
+    for (int p = 0; p < 4; ++p) lv[p] = _mm256_set1_epi8(static_cast<char>(l[p][x]));
+    for (int j = 0; j < NV; ++j) {
+      __m256i acc = _mm256_setzero_si256();
+      for (int p = 0; p < 4; ++p) {
+        const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(r[p] + j0 + 32 * j));
+        acc = _mm256_add_epi8(acc, popcnt8_avx2_lut(_mm256_xor_si256(v, lv[p]), lut, m4));
+      }
+      c[j] = acc;
+    }
+    // Candidates whose right pixel lies left of the image cost the maximum (as census_cost_fixup).
+    const int kmax = x - f.min_d;
+    if (kmax < f.D - 1) {
+      const __m256i iota = _mm256_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19,
+                                            20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31);
+      const __m256i inv = _mm256_set1_epi8(static_cast<char>(invalid));
+      for (int j = 0; j < NV; ++j) {
+        const int thr = std::clamp(kmax - 32 * j, -1, 31);
+        const __m256i bad = _mm256_cmpgt_epi8(iota, _mm256_set1_epi8(static_cast<char>(thr)));
+        c[j] = _mm256_blendv_epi8(c[j], inv, bad);
+      }
+    }
+  }
+};
+
+KESTREL_AVX2 inline void widen_add(const __m256i v, uint16_t* sum, bool init) {
+  __m256i* s0 = reinterpret_cast<__m256i*>(sum);
+  __m256i* s1 = reinterpret_cast<__m256i*>(sum + 16);
+  const __m256i w0 = _mm256_cvtepu8_epi16(_mm256_castsi256_si128(v));
+  const __m256i w1 = _mm256_cvtepu8_epi16(_mm256_extracti128_si256(v, 1));
+  _mm256_storeu_si256(s0, init ? w0 : _mm256_add_epi16(_mm256_loadu_si256(s0), w0));
+  _mm256_storeu_si256(s1, init ? w1 : _mm256_add_epi16(_mm256_loadu_si256(s1), w1));
+}
+
+// Row-local rows of one vertical/diagonal path: slot s (0..W+1) holds column s-1, slots 0 and
+// W+1 are the outside predecessors (zero costs, minimum 0).
+struct FusedSlots {
+  uint8_t* base = nullptr;
+  uint8_t* mins = nullptr;
+  int stride = 0;
+  uint8_t* slot(int s) const { return base + static_cast<size_t>(s) * stride + 32; }
+};
+
+template <int NV>
+void init_slots(const FusedSlots& s, int W, int D) {
+  for (int i = 0; i < W + 2; ++i) {
+    uint8_t* p = s.slot(i);
+    std::memset(p - 32, 255, static_cast<size_t>(s.stride));
+    std::memset(p, 0, static_cast<size_t>(D));
+  }
+  std::memset(s.mins, 0, static_cast<size_t>(W + 2));
+}
+
+template <int NV>
+KESTREL_AVX2 void sgm_fused_band(const SgmFusedCost& cost_src, int W, int D, int min_d, int P1, int P2, bool eight,
+                                 int y_begin, int y_end, int out_begin, int out_end, const SelectParams& sp,
+                                 float* disp, size_t disp_step, SgmFusedWorkspace* ws, SelectScratch* scratch) {
+  constexpr int Dp = NV * 32;
+  FusedCtx<NV> f;
+  f.W = W;
+  f.D = D;
+  f.min_d = min_d;
+  f.p1 = _mm256_set1_epi8(static_cast<char>(P1));
+  f.p2 = _mm256_set1_epi8(static_cast<char>(P2));
+  f.ones255 = _mm256_set1_epi8(static_cast<char>(0xFF));
+  alignas(32) uint8_t tail[32];
+  for (int i = 0; i < 32; ++i) tail[i] = (Dp - 32 + i) >= D ? 255 : 0;
+  f.tail = _mm256_load_si256(reinterpret_cast<const __m256i*>(tail));
+
+  const int rows = y_end - y_begin;
+  const size_t px = static_cast<size_t>(W) * Dp;
+  const int ndir = eight ? 3 : 1;
+  const int dir_dx[3] = {0, 1, -1};
+  if (eight) {
+    if (ws->down16.size() < px * rows) ws->down16.resize(px * rows);
+  } else if (ws->down8.size() < px * rows) {
+    ws->down8.resize(px * rows);
+  }
+  const int stride = Dp + 64;
+  const size_t slots_bytes = static_cast<size_t>(W + 2) * stride;
+  if (ws->slots.size() < slots_bytes * 2 * ndir) ws->slots.resize(slots_bytes * 2 * ndir);
+  if (ws->mins.size() < static_cast<size_t>(W + 2) * 2 * ndir) ws->mins.resize(static_cast<size_t>(W + 2) * 2 * ndir);
+  if (ws->row_cost.size() < px + 64) ws->row_cost.resize(px + 64);
+  if (ws->sum.size() < px) ws->sum.resize(px);
+  if (!cost_src.census && ws->bt_cost.size() < static_cast<size_t>(W) * D + 64)
+    ws->bt_cost.resize(static_cast<size_t>(W) * D + 64);
+  FusedSlots prev[3], cur[3];
+  for (int i = 0; i < ndir; ++i) {
+    prev[i] = {ws->slots.data() + slots_bytes * (2 * i), ws->mins.data() + (W + 2) * (2 * i), stride};
+    cur[i] = {ws->slots.data() + slots_bytes * (2 * i + 1), ws->mins.data() + (W + 2) * (2 * i + 1), stride};
+  }
+  FusedCostRow<NV> cr;
+  cr.census = cost_src.census;
+  cr.invalid = cost_src.census_invalid;
+  // Steps every vertical/diagonal path at column x from the previous row; sink(path, vector, L).
+  auto vertical_steps = [&](int x, const __m256i* c, auto sink) KESTREL_AVX2 {
+    __m256i v[NV];
+    for (int i = 0; i < ndir; ++i) {
+      const int ps = x - dir_dx[i] + 1;
+      cur[i].mins[x + 1] = fused_step_mem<NV>(f, c, prev[i].slot(ps), prev[i].mins[ps], v);
+      uint8_t* o = cur[i].slot(x + 1);
+      for (int j = 0; j < NV; ++j) {
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(o + 32 * j), v[j]);
+        sink(i, j, v[j]);
+      }
+    }
+  };
+  auto load_row = [&](int y) {
+    if (cr.census) {
+      cost_src.planes(y, cr.l, cr.r);
+    } else {
+      cost_src.row(y, ws->bt_cost.data());
+      cr.row = ws->bt_cost.data();
+    }
+  };
+
+  // Pass 1, top to bottom: downward paths, stored for pass 2.
+  for (int i = 0; i < ndir; ++i) {
+    init_slots<NV>(prev[i], W, D);
+    init_slots<NV>(cur[i], W, D);
+  }
+  for (int y = y_begin; y < y_end; ++y) {
+    load_row(y);
+    uint8_t* d8 = eight ? nullptr : ws->down8.data() + px * (y - y_begin);
+    uint16_t* d16 = eight ? ws->down16.data() + px * (y - y_begin) : nullptr;
+    for (int x = 0; x < W; ++x) {
+      __m256i c[NV];
+      cr.at(f, x, c);
+      vertical_steps(x, c, [&](int i, int j, __m256i v) KESTREL_AVX2 {
+        if (d8) _mm256_storeu_si256(reinterpret_cast<__m256i*>(d8 + static_cast<size_t>(x) * Dp + 32 * j), v);
+        if (d16) widen_add(v, d16 + static_cast<size_t>(x) * Dp + 32 * j, i == 0);
+      });
+    }
+    for (int i = 0; i < ndir; ++i) std::swap(prev[i], cur[i]);
+  }
+
+  // Pass 2, bottom to top: upward paths and right-to-left in one sweep, then left-to-right
+  // fused with the selection of each pixel.
+  for (int i = 0; i < ndir; ++i) {
+    init_slots<NV>(prev[i], W, D);
+    init_slots<NV>(cur[i], W, D);
+  }
+  uint16_t* sum = ws->sum.data();
+  uint8_t* rc = ws->row_cost.data();
+  for (int y = y_end - 1; y >= y_begin; --y) {
+    load_row(y);
+    const uint8_t* d8 = eight ? nullptr : ws->down8.data() + px * (y - y_begin);
+    const uint16_t* d16 = eight ? ws->down16.data() + px * (y - y_begin) : nullptr;
+    __m256i h[NV];
+    for (int j = 0; j < NV; ++j) h[j] = _mm256_setzero_si256();
+    h[NV - 1] = _mm256_or_si256(h[NV - 1], f.tail);
+    uint8_t hmin = 0;
+    for (int x = W - 1; x >= 0; --x) {
+      __m256i c[NV];
+      cr.at(f, x, c);
+      uint16_t* s = sum + static_cast<size_t>(x) * Dp;
+      for (int j = 0; j < NV; ++j) {
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(rc + static_cast<size_t>(x) * Dp + 32 * j), c[j]);
+        if (d16) {
+          _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + 32 * j),
+                              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d16 + static_cast<size_t>(x) * Dp + 32 * j)));
+          _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + 32 * j + 16),
+                              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d16 + static_cast<size_t>(x) * Dp + 32 * j + 16)));
+        } else {
+          widen_add(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(d8 + static_cast<size_t>(x) * Dp + 32 * j)),
+                    s + 32 * j, true);
+        }
+      }
+      vertical_steps(x, c, [&](int, int j, __m256i v) KESTREL_AVX2 { widen_add(v, s + 32 * j, false); });
+      hmin = fused_step_reg<NV>(f, c, h, hmin);
+      for (int j = 0; j < NV; ++j) widen_add(h[j], s + 32 * j, false);
+    }
+    for (int i = 0; i < ndir; ++i) std::swap(prev[i], cur[i]);
+
+    const bool emit = y >= out_begin && y < out_end;
+    float* out = disp + disp_step * static_cast<size_t>(y);
+    if (emit) prepare_select(sp, &scratch->rcost16, scratch, out);
+    for (int j = 0; j < NV; ++j) h[j] = _mm256_setzero_si256();
+    h[NV - 1] = _mm256_or_si256(h[NV - 1], f.tail);
+    hmin = 0;
+    for (int x = 0; x < W; ++x) {
+      __m256i c[NV];
+      for (int j = 0; j < NV; ++j)
+        c[j] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rc + static_cast<size_t>(x) * Dp + 32 * j));
+      hmin = fused_step_reg<NV>(f, c, h, hmin);
+      uint16_t* s = sum + static_cast<size_t>(x) * Dp;
+      for (int j = 0; j < NV; ++j) widen_add(h[j], s + 32 * j, false);
+      if (!emit || x < sp.x_begin || x >= sp.x_end) continue;
+      const int kmax = std::min(sp.D - 1, x - sp.margin - sp.min_d);
+      if (kmax < 0) continue;
+      select_pixel_avx2(s, x, kmax, sp, scratch->rcost16.data(), scratch->rdisp.data(), out, scratch->best.data());
+    }
+    if (emit) finish_lr<uint16_t>(sp, scratch->rdisp.data(), scratch->best.data(), out);
+  }
+}
+#undef KESTREL_AVX2
+#endif  // fused AVX2 SGM
+
 }  // namespace
+
+bool sgm_band_fused_avx2(const SgmFusedCost& cost, int W, int D, int min_d, int P1, int P2, bool eight_paths,
+                         int work_begin, int work_end, int out_begin, int out_end, const SelectParams& sp,
+                         float* disp, size_t disp_step_floats, SgmFusedWorkspace* ws, SelectScratch* scratch) {
+#if defined(KESTREL_STEREO_AVX2)
+  if (!__builtin_cpu_supports("avx2") || W < 1 || work_end <= work_begin) return false;
+  auto run = [&](auto nv) {
+    sgm_fused_band<decltype(nv)::value>(cost, W, D, min_d, P1, P2, eight_paths, work_begin, work_end, out_begin,
+                                        out_end, sp, disp, disp_step_floats, ws, scratch);
+    return true;
+  };
+  switch ((D + 31) / 32) {
+    case 1: return run(std::integral_constant<int, 1>{});
+    case 2: return run(std::integral_constant<int, 2>{});
+    case 3: return run(std::integral_constant<int, 3>{});
+    case 4: return run(std::integral_constant<int, 4>{});
+    case 5: return run(std::integral_constant<int, 5>{});
+    case 6: return run(std::integral_constant<int, 6>{});
+    case 7: return run(std::integral_constant<int, 7>{});
+    case 8: return run(std::integral_constant<int, 8>{});
+    default: return false;
+  }
+#else
+  (void)cost, (void)W, (void)D, (void)min_d, (void)P1, (void)P2, (void)eight_paths, (void)work_begin,
+      (void)work_end, (void)out_begin, (void)out_end, (void)sp, (void)disp, (void)disp_step_floats, (void)ws,
+      (void)scratch;
+  return false;
+#endif
+}
+
 
 // ---------------------------------------------------------------- dispatch
 void accumulate_absdiff(const uint8_t* left, const uint8_t* rrev, int W, int D, int min_d, bool subtract,

@@ -8,7 +8,9 @@
 // that right[x - min_d - k] = rrev[W - 1 - x + min_d + k] is contiguous in k.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -92,4 +94,31 @@ struct PathRowArgs {
 void sgm_path_row(const PathRowArgs& a, Isa isa);
 /// sum[k] += a[k] for k < n.
 void add_u8_to_u16(const uint8_t* a, uint16_t* sum, size_t n, Isa isa);
+
+/// Buffers of the fused AVX2 SGM, kept between frames (no page faults per frame).
+struct SgmFusedWorkspace {
+  std::vector<uint8_t> down8;     ///< 4 paths: downward path costs of every band row
+  std::vector<uint16_t> down16;   ///< 8 paths: sum of the three downward paths of every band row
+  std::vector<uint8_t> slots;     ///< row-local previous/current rows of the vertical/diagonal paths
+  std::vector<uint8_t> mins;      ///< their per-pixel minima
+  std::vector<uint8_t> row_cost;  ///< cost row kept between the two horizontal sweeps
+  std::vector<uint8_t> bt_cost;   ///< precomputed BT cost row
+  std::vector<uint16_t> sum;      ///< row-local 16-bit sum of all paths
+};
+/// Cost input of the fused SGM: census byte planes of the left row and the reversed, padded
+/// right row (census == true), or a callback writing a full W x D cost row (BT).
+struct SgmFusedCost {
+  bool census = true;
+  int census_invalid = 31;
+  std::function<void(int y, const uint8_t* l[4], const uint8_t* r[4])> planes;
+  std::function<void(int y, uint8_t* cost)> row;
+};
+/// Whole SGM band (rows [work_begin, work_end), disparities written for [out_begin, out_end))
+/// with the AVX2 kernels: cost computation fused into the path sweeps, horizontal path costs
+/// kept in registers, both horizontal directions and the selection fused per row. Same
+/// arithmetic as the scalar path (bit-identical output). Returns false when AVX2 is not
+/// compiled in or not usable for these sizes (caller falls back).
+bool sgm_band_fused_avx2(const SgmFusedCost& cost, int W, int D, int min_d, int P1, int P2, bool eight_paths,
+                         int work_begin, int work_end, int out_begin, int out_end, const SelectParams& sp,
+                         float* disp, size_t disp_step_floats, SgmFusedWorkspace* ws, SelectScratch* scratch);
 }  // namespace kestrel::stereo::detail
