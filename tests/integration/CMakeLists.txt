@@ -65,11 +65,17 @@ endif()
 
 if(TARGET kestrel_recorder_cli AND TARGET kestrel_demo_components)
   # `kestrel record` / `kestrel play` against demo_source / demo_sink in real launches.
+  # With the mission components it also records a live mapper and replays into a mapper alone.
   kestrel_test(record_play_integration_test
     SOURCES record_play_test.cpp process_util.cpp
-    DEPS kestrel_rt kestrel_mcap
-    TIMEOUT 180)
+    DEPS kestrel_rt kestrel_mcap nlohmann_json::nlohmann_json
+    TIMEOUT 300)
   add_dependencies(record_play_integration_test kestrel)
+  if(TARGET kestrel_stereo_sim_component AND TARGET kestrel_stereo_depth_component AND
+     TARGET kestrel_stereo_odometry_component AND TARGET kestrel_octomap_mapper_component)
+    target_link_libraries(record_play_integration_test PRIVATE kestrel_octomap_mapper)
+    target_compile_definitions(record_play_integration_test PRIVATE KESTREL_HAVE_MISSION_COMPONENTS=1)
+  endif()
 endif()
 
 if(TARGET kestrel_datasets_component)
@@ -102,4 +108,31 @@ if(TARGET kestrel_ground_live)
     TIMEOUT 120)
   target_compile_definitions(ground_live_integration_test PRIVATE ASIO_STANDALONE)
   add_dependencies(ground_live_integration_test kestrel)
+endif()
+
+if(TARGET kestrel_mission_component AND TARGET kestrel_dstar_planner_component AND TARGET kestrel_stereo_sim_component
+   AND TARGET kestrel_stereo_odometry_component AND TARGET kestrel_stereo_depth_component)
+  # The closed-loop mission over DDS (docs/missions.md): one- vs multi-process lockstep runs,
+  # faults (SIGKILL/SIGSTOP) and a multi-host run in network namespaces. Each flies ci_iron_tank.
+  add_library(kestrel_mission_test_util STATIC mission_util.cpp process_util.cpp)
+  target_link_libraries(kestrel_mission_test_util PUBLIC GTest::gtest nlohmann_json::nlohmann_json)
+  kestrel_test(mission_compose_test SOURCES mission_compose_test.cpp DEPS kestrel_mission_test_util
+               TIMEOUT 1800 LABELS long)
+  kestrel_test(mission_faults_test SOURCES mission_faults_test.cpp
+               DEPS kestrel_mission_test_util kestrel_rt kestrel_rt_convert TIMEOUT 1200 LABELS long)
+  kestrel_test(mission_netns_test SOURCES mission_netns_test.cpp DEPS kestrel_mission_test_util
+               TIMEOUT 1200 LABELS long)
+  add_dependencies(mission_compose_test kestrel)
+  add_dependencies(mission_faults_test kestrel)
+  add_dependencies(mission_netns_test kestrel)
+endif()
+
+if(TARGET kestrel_security_cli AND TARGET kestrel_dstar_planner_component)
+  # `kestrel security init` + a secured `kestrel launch` process probed by unsecured, viewer and
+  # operator participants in separate processes.
+  kestrel_test(security_integration_test
+    SOURCES security_integration_test.cpp process_util.cpp
+    DEPS kestrel_common
+    TIMEOUT 240)
+  add_dependencies(security_integration_test kestrel)
 endif()
