@@ -756,6 +756,52 @@ KESTREL_AVX2 inline void widen_add(const __m256i v, uint16_t* sum, bool init) {
   _mm256_storeu_si256(s1, init ? w1 : _mm256_add_epi16(_mm256_loadu_si256(s1), w1));
 }
 
+// Winner-take-all of one pixel on the fused sums (< 0x8000, so signed 16-bit compares are exact)
+// without a uniqueness test: same decisions as select_pixel_scalar. `rcost` starts at 0x7FFF.
+template <int NV>
+KESTREL_AVX2 inline void select_pixel_fused(const uint16_t* s, int x, int kmax, const SelectParams& p,
+                                            int16_t* rcost, int16_t* rdisp, float* out, int16_t* best_out) {
+  constexpr int NW = 2 * NV;
+  const __m256i iota = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m256i excluded = _mm256_set1_epi16(0x7FFF);
+  __m256i v[NW];
+  for (int w = 0; w < NW; ++w) v[w] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + 16 * w));
+  if (kmax < 32 * NV - 1) {  // candidates beyond kmax (left of the image, or padding lanes) never win
+    for (int w = 0; w < NW; ++w) {
+      const __m256i bad = _mm256_cmpgt_epi16(iota, _mm256_set1_epi16(static_cast<short>(std::clamp(kmax - 16 * w, -1, 15))));
+      v[w] = _mm256_blendv_epi8(v[w], excluded, bad);
+    }
+  }
+  __m256i vmin = v[0];
+  for (int w = 1; w < NW; ++w) vmin = _mm256_min_epi16(vmin, v[w]);
+  const __m128i m128 = _mm_min_epu16(_mm256_castsi256_si128(vmin), _mm256_extracti128_si256(vmin, 1));
+  const int best = _mm_cvtsi128_si32(_mm_minpos_epu16(m128)) & 0xFFFF;
+  const __m256i vbest = _mm256_set1_epi16(static_cast<short>(best));
+  int bk = 0;
+  for (int w = 0; w < NW; ++w) {
+    const unsigned mm = static_cast<unsigned>(_mm256_movemask_epi8(_mm256_cmpeq_epi16(v[w], vbest)));
+    if (mm) {
+      bk = 16 * w + __builtin_ctz(mm) / 2;
+      break;
+    }
+  }
+  if (p.lr_check) {
+    int16_t* rc = rcost + (p.W - 1 - x + p.min_d);
+    int16_t* rd = rdisp + (p.W - 1 - x + p.min_d);
+    for (int w = 0; w < NW; ++w) {
+      __m256i* prc = reinterpret_cast<__m256i*>(rc + 16 * w);
+      __m256i* prd = reinterpret_cast<__m256i*>(rd + 16 * w);
+      const __m256i r = _mm256_loadu_si256(prc);
+      const __m256i gt = _mm256_cmpgt_epi16(r, v[w]);
+      _mm256_storeu_si256(prc, _mm256_min_epi16(r, v[w]));
+      const __m256i nk = _mm256_add_epi16(_mm256_set1_epi16(static_cast<short>(p.min_d + 16 * w)), iota);
+      _mm256_storeu_si256(prd, _mm256_blendv_epi8(_mm256_loadu_si256(prd), nk, gt));
+    }
+  }
+  best_out[x] = static_cast<int16_t>(p.min_d + bk);
+  out[x] = static_cast<float>(p.min_d + bk) + refine(s, bk, kmax, p.subpixel);
+}
+
 // Row-local rows of one vertical/diagonal path: slot s (0..W+1) holds column s-1, slots 0 and
 // W+1 are the outside predecessors (zero costs, minimum 0).
 struct FusedSlots {
@@ -898,7 +944,11 @@ KESTREL_AVX2 void sgm_fused_band(const SgmFusedCost& cost_src, int W, int D, int
 
     const bool emit = y >= out_begin && y < out_end;
     float* out = disp + disp_step * static_cast<size_t>(y);
-    if (emit) prepare_select(sp, &scratch->rcost16, scratch, out);
+    if (emit) {
+      prepare_select(sp, &scratch->rcost16, scratch, out);
+      if (sp.uniqueness <= 0) std::fill(scratch->rcost16.begin(), scratch->rcost16.end(), 0x7FFF);
+    }
+    int16_t* rcost = reinterpret_cast<int16_t*>(scratch->rcost16.data());
     for (int j = 0; j < NV; ++j) h[j] = _mm256_setzero_si256();
     h[NV - 1] = _mm256_or_si256(h[NV - 1], f.tail);
     hmin = 0;
@@ -912,7 +962,11 @@ KESTREL_AVX2 void sgm_fused_band(const SgmFusedCost& cost_src, int W, int D, int
       if (!emit || x < sp.x_begin || x >= sp.x_end) continue;
       const int kmax = std::min(sp.D - 1, x - sp.margin - sp.min_d);
       if (kmax < 0) continue;
-      select_pixel_avx2(s, x, kmax, sp, scratch->rcost16.data(), scratch->rdisp.data(), out, scratch->best.data());
+      if (sp.uniqueness > 0) {
+        select_pixel_avx2(s, x, kmax, sp, scratch->rcost16.data(), scratch->rdisp.data(), out, scratch->best.data());
+      } else {
+        select_pixel_fused<NV>(s, x, kmax, sp, rcost, scratch->rdisp.data(), out, scratch->best.data());
+      }
     }
     if (emit) finish_lr<uint16_t>(sp, scratch->rdisp.data(), scratch->best.data(), out);
   }

@@ -48,6 +48,7 @@ int run_bench(const std::vector<std::string>& argv) {
   const std::string lp = args.get("left", "../shared/data/opencv-aloe/aloeL.jpg");
   const std::string rp = args.get("right", "../shared/data/opencv-aloe/aloeR.jpg");
   const bool synthetic = args.flag("synthetic");
+  const std::string only = args.get("only", "");
   args.reject_unknown();
   if (runs < 5) throw kestrel::cli::UsageError("--runs must be >= 5");
   const cv::Size size(640, 480);
@@ -92,6 +93,20 @@ int run_bench(const std::vector<std::string>& argv) {
       });
     }
   add("kestrel sgm-8-census (scalar)", "opencv-stereosgbm-hh", [](auto& o) { o.force_scalar = true; });
+  // --only: a profiling aid; keeps the configurations whose name contains the text and the
+  // baselines they are compared with.
+  if (!only.empty()) {
+    std::vector<Config> kept;
+    for (const auto& c : configs)
+      if (c.name.find(only) != std::string::npos) kept.push_back(c);
+    if (kept.empty()) throw kestrel::cli::UsageError("--only '" + only + "' matches no configuration");
+    configs = kept;
+  }
+  auto needed = [&](const std::string& baseline) {
+    for (const auto& c : configs)
+      if (c.baseline == baseline) return true;
+    return false;
+  };
   std::vector<Entry> entries;
   const int prev = cv::getNumThreads();
   cv::setNumThreads(1);
@@ -103,6 +118,7 @@ int run_bench(const std::vector<std::string>& argv) {
   const int bm_block = base.block_size;
   for (int which = 0; which < 3; ++which) {
     Entry e{which == 0 ? "opencv-stereobm" : which == 1 ? "opencv-stereosgbm" : "opencv-stereosgbm-hh", "", "opencv"};
+    if (!needed(e.name)) continue;
     e.t = ks::cli::time_opencv(runs, [&] {
       return which == 0 ? ks::cli::opencv_bm(left, right, base, bm_block)
                         : ks::cli::opencv_sgbm(left, right, base, 5, which == 2);
@@ -157,6 +173,7 @@ int run_bench(const std::vector<std::string>& argv) {
 }  // namespace
 
 KESTREL_REGISTER_COMMAND("bench stereo", "stereo matcher speed vs OpenCV StereoBM/StereoSGBM (640x480, 64 disp)",
-                         "kestrel bench stereo [--left L --right R | --synthetic] [--runs N>=5] [--json]\n"
+                         "kestrel bench stereo [--left L --right R | --synthetic] [--runs N>=5] [--only TEXT] [--json]\n"
+                         "  --only TEXT: run only the Kestrel configurations whose name contains TEXT (and their baselines).\n"
                          "  Default input: Aloe (../shared/data/opencv-aloe) resized to 640x480.\n",
                          run_bench);
