@@ -1,0 +1,157 @@
+// Faults during the multi-process DDS mission (config/mission_multi_process.yaml, ci_iron_tank,
+// lockstep), one run:
+//  1. SIGKILL of the mapper process mid-mission: the supervisor restarts it, the mapper continues
+//     from its last atomic autosave, the planner resynchronises on the new session's snapshot and
+//     replans, and meanwhile the vehicle is commanded to hover (zero /cmd_vel), never an old path.
+//  2. SIGSTOP of the planner process: the supervisor reports the stalled component from its
+//     missing heartbeat; after SIGCONT the heartbeat is reported back and the flight resumes.
+// The mission must still pass. Measured intervals are printed (wall clock, loaded machine).
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <thread>
+
+#include "kestrel/rt/context.h"
+#include "kestrel/rt/convert.h"
+#include "kestrel/rt/subscription.h"
+#include "mission_util.h"
+#include "process_util.h"
+
+namespace kestrel::test {
+namespace {
+
+using PoseMsg = geometry_msgs_msg_dds__PoseStamped_;
+using TwistMsg = geometry_msgs_msg_dds__TwistStamped_;
+
+// What the vehicle does, seen over DDS: its poses and its commands, with arrival times.
+struct VehicleWatch {
+  rt::Context context;
+  rt::Strand strand{"watch", context.participant()};
+  std::mutex mutex;
+  std::vector<std::pair<double, Eigen::Vector3d>> poses;
+  std::vector<std::pair<double, double>> commands;  // (arrival, |v|)
+  std::unique_ptr<rt::Subscription<PoseMsg>> pose_sub;
+  std::unique_ptr<rt::Subscription<TwistMsg>> cmd_sub;
+
+  VehicleWatch() {
+    pose_sub = std::make_unique<rt::Subscription<PoseMsg>>(
+        context, "rt/sim/vehicle_pose", rt::Qos::state(), &strand, [this](const rt::MessagePtr<PoseMsg>& m) {
+          std::lock_guard<std::mutex> lock(mutex);
+          poses.emplace_back(wall_s(), rt::to_isometry(m->pose, "pose").translation());
+        });
+    cmd_sub = std::make_unique<rt::Subscription<TwistMsg>>(
+        context, "rt/cmd_vel", rt::Qos::state(), &strand, [this](const rt::MessagePtr<TwistMsg>& m) {
+          std::lock_guard<std::mutex> lock(mutex);
+          const Eigen::Vector3d v(m->twist.linear.x, m->twist.linear.y, m->twist.linear.z);
+          commands.emplace_back(wall_s(), v.norm());
+        });
+    pose_sub->base().set_enabled(true);
+    cmd_sub->base().set_enabled(true);
+  }
+  size_t pose_count() {
+    std::lock_guard<std::mutex> lock(mutex);
+    return poses.size();
+  }
+  // First time after t at which a non-zero command was sent (-1: none yet).
+  double first_motion_after(double t) {
+    std::lock_guard<std::mutex> lock(mutex);
+    for (const auto& [at, v] : commands)
+      if (at > t && v > 1e-6) return at;
+    return -1;
+  }
+  // Largest commanded speed in (t0, t1) and how many commands fell in it.
+  std::pair<double, int> max_command(double t0, double t1) {
+    std::lock_guard<std::mutex> lock(mutex);
+    double m = 0;
+    int n = 0;
+    for (const auto& [at, v] : commands)
+      if (at > t0 && at < t1) m = std::max(m, v), ++n;
+    return {m, n};
+  }
+};
+
+pid_t child_pid(const std::string& launch, const std::string& process) {
+  const auto pids = find_processes({"launch", launch, "--process", process});
+  return pids.size() == 1 ? pids[0] : -1;
+}
+
+bool wait_poses(VehicleWatch& w, size_t n, double timeout_s) {
+  return eventually([&] { return w.pose_count() >= n; }, timeout_s);
+}
+
+TEST(MissionFaults, MapperKillAndPlannerStallDuringTheMission) {
+  if (!std::ifstream("config/missions/ci_iron_tank.yaml")) GTEST_SKIP() << "run from the repository root";
+  const std::string dir = mission_tmpdir("faults");
+  const std::string out = dir + "/out";
+  const std::string autosave = out + "/map_autosave.ot";
+  const std::string launch = mission_launch_file(
+      "mission_multi_process.yaml", dir, "launch.yaml", out,
+      {{"publish_octomap_full: false, match_timeout_s: 10}",
+        "publish_octomap_full: false, match_timeout_s: 10, autosave_path: " + autosave +
+            ", autosave_period_s: 0.3, load_path: " + autosave + "}"},
+       {"plan_timeout_s: 10", "plan_timeout_s: 3"}});
+  std::filesystem::create_directories(out);
+  VehicleWatch watch;
+  Child c = spawn({kestrel_bin(), "launch", launch}, dir + "/launch.log");
+
+  // --- 1. SIGKILL the mapper after ~2.5 s of flight --------------------------------------------
+  ASSERT_TRUE(wait_poses(watch, 25, 300)) << read_file(c.log_path).substr(0, 20000);
+  ASSERT_TRUE(std::filesystem::exists(autosave)) << "no autosave yet";
+  const pid_t mapper = child_pid(launch, "mapping");
+  ASSERT_GT(mapper, 0);
+  const size_t log_before_kill = read_file(c.log_path).size();
+  const double t_kill = wall_s();
+  ASSERT_EQ(kill(mapper, SIGKILL), 0);
+  const double t_restart = wait_for_log(c.log_path, "restarted process 'mapping'", 30, log_before_kill);
+  const double t_loaded = wait_for_log(c.log_path, "continuing map " + autosave, 60, log_before_kill);
+  const double t_snapshot = wait_for_log(c.log_path, "loaded snapshot session", 60, log_before_kill);
+  ASSERT_GT(t_restart, 0) << read_file(c.log_path).substr(log_before_kill);
+  ASSERT_GT(t_loaded, 0) << "the restarted mapper did not load its autosave";
+  ASSERT_GT(t_snapshot, 0) << "the planner did not resynchronise";
+  ASSERT_TRUE(eventually([&] { return watch.first_motion_after(t_snapshot) > 0; }, 60));
+  const double t_resume = watch.first_motion_after(t_snapshot);
+  // Between the kill and the planner's resynchronisation the vehicle only ever hovered.
+  const auto [max_v_kill, n_kill] = watch.max_command(t_kill + 0.05, t_snapshot);
+  std::printf("[ SIGKILL mapper ] restarted after %.2f s, autosave loaded after %.2f s, planner resynced "
+              "after %.2f s, vehicle moving again after %.2f s; %d commands meanwhile, max %.3f m/s\n",
+              t_restart - t_kill, t_loaded - t_kill, t_snapshot - t_kill, t_resume - t_kill, n_kill, max_v_kill);
+  EXPECT_GE(n_kill, 1);
+  EXPECT_EQ(max_v_kill, 0.0) << "the vehicle flew during the outage";
+
+  // --- 2. SIGSTOP the planner for 3 s -----------------------------------------------------------
+  const size_t n_now = watch.pose_count();
+  ASSERT_TRUE(wait_poses(watch, n_now + 15, 300));
+  const pid_t planner = child_pid(launch, "planning");
+  ASSERT_GT(planner, 0);
+  const size_t log_before_stop = read_file(c.log_path).size();
+  const double t_stop = wall_s();
+  ASSERT_EQ(kill(planner, SIGSTOP), 0);
+  const double t_detect =
+      wait_for_log(c.log_path, "heartbeat lost: component 'dstar_planner'", 10, log_before_stop);
+  std::this_thread::sleep_for(std::chrono::duration<double>(std::max(0.0, t_stop + 3.0 - wall_s())));
+  const double t_cont = wall_s();
+  ASSERT_EQ(kill(planner, SIGCONT), 0);
+  const double t_back = wait_for_log(c.log_path, "heartbeat back: component 'dstar_planner'", 10, log_before_stop);
+  const auto [max_v_stop, n_stop] = watch.max_command(t_stop + 0.05, t_cont);
+  std::printf("[ SIGSTOP planner ] stall reported after %.2f s, heartbeat back %.2f s after SIGCONT; "
+              "%d commands while stopped, max %.3f m/s\n",
+              t_detect - t_stop, t_back - t_cont, n_stop, max_v_stop);
+  EXPECT_GT(t_detect, 0) << read_file(c.log_path).substr(log_before_stop);
+  EXPECT_GT(t_back, 0);
+  EXPECT_EQ(max_v_stop, 0.0) << "the vehicle flew on an old plan while the planner was stopped";
+
+  // --- the mission completes ----------------------------------------------------------------------
+  EXPECT_EQ(wait_exit(c, 900), 0);
+  const nlohmann::json r = read_report(out);
+  std::printf("%s\n", r.dump().substr(0, 3000).c_str());
+  EXPECT_TRUE(r.value("reached_goal", false));
+  EXPECT_TRUE(r.value("passed", false)) << r.value("failure", std::string("?"));
+  EXPECT_GE(r.value("stale_steps", 0), 2);
+}
+
+}  // namespace
+}  // namespace kestrel::test
