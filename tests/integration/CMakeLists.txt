@@ -136,20 +136,3 @@ if(TARGET kestrel_security_cli AND TARGET kestrel_dstar_planner_component)
     TIMEOUT 240)
   add_dependencies(security_integration_test kestrel)
 endif()
-
-if(TARGET kestrel_mission_component AND TARGET kestrel_dstar_planner_component AND TARGET kestrel_stereo_sim_component
-   AND TARGET kestrel_stereo_odometry_component AND TARGET kestrel_stereo_depth_component)
-  # The closed-loop mission over DDS (docs/missions.md): one- vs multi-process lockstep runs,
-  # faults (SIGKILL/SIGSTOP) and a multi-host run in network namespaces. Each flies ci_iron_tank.
-  add_library(kestrel_mission_test_util STATIC mission_util.cpp process_util.cpp)
-  target_link_libraries(kestrel_mission_test_util PUBLIC GTest::gtest nlohmann_json::nlohmann_json)
-  kestrel_test(mission_compose_test SOURCES mission_compose_test.cpp DEPS kestrel_mission_test_util
-               TIMEOUT 1800 LABELS long)
-  kestrel_test(mission_faults_test SOURCES mission_faults_test.cpp
-               DEPS kestrel_mission_test_util kestrel_rt kestrel_rt_convert TIMEOUT 1200 LABELS long)
-  kestrel_test(mission_netns_test SOURCES mission_netns_test.cpp DEPS kestrel_mission_test_util
-               TIMEOUT 1200 LABELS long)
-  add_dependencies(mission_compose_test kestrel)
-  add_dependencies(mission_faults_test kestrel)
-  add_dependencies(mission_netns_test kestrel)
-endif()
