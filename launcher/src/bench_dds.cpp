@@ -1,6 +1,10 @@
 // `kestrel bench dds`: latency and throughput through Kestrel's publisher/subscription, in one
 // process (intra-process path) and between two processes (DDS), each reported beside raw
-// `ddsperf` run on the same machine in the same invocation.
+// `ddsperf` run on the same machine in the same invocation, and (latency) beside a plain
+// Cyclone C API ping/pong with Kestrel's own type and QoS. Each baseline runs right before
+// the Kestrel measurement it is compared with, so load changes skew the ratio little; with
+// --repeat N every number is the median over N rounds and each ratio the median of the
+// per-round ratios.
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -14,6 +18,7 @@
 #include <condition_variable>
 #include <cstdio>
 #include <cstring>
+#include <functional>
 #include <mutex>
 #include <regex>
 #include <thread>
@@ -30,6 +35,11 @@ using Ping = kestrel_msg_dds__Ping_;
 using Clock = std::chrono::steady_clock;
 constexpr size_t kSmall = 1024;
 constexpr size_t kStereo = 640 * 480 * 2;
+
+// XCDR1 size of a Ping_ with `payload` bytes (u64 sequence, i64 stamp, u32 length, octets).
+// ddsperf's KeyedSeq (u32 seq, i32 key, u32 length, octets) is given the same total, so both
+// put the same number of bytes on the wire.
+constexpr size_t ping_wire_bytes(size_t payload) { return 8 + 8 + 4 + payload; }
 
 std::string self_exe() {
   char buf[PATH_MAX];
@@ -64,7 +74,8 @@ std::string capture(const std::string& cmd) {
 
 struct DdsperfResult {
   bool available = false;
-  double rtt_median_us = 0;
+  double rtt_median_us = 0;      ///< full round trip (2x what ddsperf prints, see below)
+  double printed_median_us = 0;  ///< ddsperf's own "50%" figure
   double rate_per_s = 0;
   std::string note;
 };
@@ -91,7 +102,11 @@ DdsperfResult run_ddsperf(bool latency, size_t size, int domain, double duration
       medians.push_back(std::stod((*it)[2]));
     if (!medians.empty()) {
       r.available = true;
-      r.rtt_median_us = median(medians);
+      // ddsperf records (t_pong_received - t_ping_sent) / 2 per pong (process_pong in
+      // ddsperf.c): its "50%" is half a round trip. Kestrel and the raw C baseline time the
+      // whole round trip, so the comparison uses twice the printed value.
+      r.printed_median_us = median(medians);
+      r.rtt_median_us = 2 * r.printed_median_us;
     }
   } else {
     out = capture("(ddsperf -i " + d + " -D " + peer_secs + " sub waitset > /tmp/kestrel-ddsperf-sub-" + d +
@@ -201,8 +216,90 @@ std::vector<double> kestrel_rtt(rt::Context& ctx, size_t bytes, double duration,
   return rtt_us;
 }
 
+// Ping/pong on the plain Cyclone C API with Kestrel's type and QoS (reliable keep-last 10,
+// XCDR1, ignore-local) and the same trigger (waitset on a read condition, take, write back):
+// the baseline that isolates what Kestrel's runtime adds. The take buffer is reused, like
+// ddsperf's reused loan.
+struct RawPingPong {
+  dds_entity_t reader = 0, writer = 0, waitset = 0;
+  void* sample = nullptr;
+  RawPingPong(rt::Context& ctx, const std::string& in_topic, const std::string& out_topic) {
+    const dds_topic_descriptor_t* type = rt::TopicType<Ping>::descriptor();
+    dds_qos_t* rq = rt::make_dds_qos(rt::Qos::state(), true);
+    dds_qos_t* wq = rt::make_dds_qos(rt::Qos::state(), false);
+    reader = dds_create_reader(ctx.participant(), ctx.topic(in_topic, type), rq, nullptr);
+    writer = dds_create_writer(ctx.participant(), ctx.topic(out_topic, type), wq, nullptr);
+    dds_delete_qos(rq);
+    dds_delete_qos(wq);
+    rt::check_dds(reader, "raw bench reader");
+    rt::check_dds(writer, "raw bench writer");
+    waitset = rt::check_dds(dds_create_waitset(ctx.participant()), "raw bench waitset");
+    const dds_entity_t cond = rt::check_dds(dds_create_readcondition(reader, DDS_ANY_STATE), "raw readcondition");
+    rt::check_dds(dds_waitset_attach(waitset, cond, 0), "raw waitset attach");
+    sample = dds_alloc(type->m_size);
+  }
+  ~RawPingPong() {
+    dds_delete(waitset);
+    dds_delete(reader);  // also deletes its read condition
+    dds_delete(writer);
+    dds_sample_free(sample, rt::TopicType<Ping>::descriptor(), DDS_FREE_ALL);
+  }
+  RawPingPong(const RawPingPong&) = delete;
+  RawPingPong& operator=(const RawPingPong&) = delete;
+  bool wait(dds_duration_t timeout) const { return dds_waitset_wait(waitset, nullptr, 0, timeout) > 0; }
+  // Takes one sample into the reused buffer; false when none is left.
+  bool take(bool* valid) {
+    dds_sample_info_t info;
+    if (dds_take(reader, &sample, &info, 1, 1) <= 0) return false;
+    *valid = info.valid_data;
+    return true;
+  }
+  bool matched() const {
+    dds_publication_matched_status_t p;
+    dds_subscription_matched_status_t r;
+    return dds_get_publication_matched_status(writer, &p) == 0 && p.current_count > 0 &&
+           dds_get_subscription_matched_status(reader, &r) == 0 && r.current_count > 0;
+  }
+};
+
+std::vector<double> raw_rtt(rt::Context& ctx, size_t bytes, double duration) {
+  RawPingPong ep(ctx, "rt/bench/raw_pong", "rt/bench/raw_ping");
+  const auto match_deadline = Clock::now() + std::chrono::seconds(10);
+  while (!ep.matched()) {
+    if (Clock::now() > match_deadline) throw std::runtime_error("raw pong peer never matched");
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  std::vector<double> rtt_us;
+  rtt_us.reserve(200000);
+  auto msg = make_ping(bytes, 0);
+  int64_t sent_ns = 0;
+  auto send_next = [&] {
+    ++msg->sequence_number;
+    sent_ns = rt::Clock::monotonic_ns();
+    dds_write(ep.writer, msg.get());
+  };
+  const auto end = Clock::now() + std::chrono::duration<double>(duration);
+  send_next();
+  while (Clock::now() < end) {
+    if (!ep.wait(DDS_MSECS(200))) {
+      send_next();  // a lost ping restarts the chain
+      continue;
+    }
+    bool valid = false;
+    while (ep.take(&valid)) {
+      if (!valid || static_cast<const Ping*>(ep.sample)->sequence_number != msg->sequence_number) continue;
+      rtt_us.push_back(static_cast<double>(rt::Clock::monotonic_ns() - sent_ns) * 1e-3);
+      send_next();
+    }
+  }
+  return rtt_us;
+}
+
 // Throughput of `bytes`-sized samples to a sink in this process or in a child (samples/s).
-double kestrel_throughput(rt::Context& ctx, size_t bytes, double duration, bool local, int domain, bool* zero_copy) {
+// `qos` is the publisher's (the sink reads with the same profile); batching changes only the writer.
+double kestrel_throughput(rt::Context& ctx, size_t bytes, double duration, bool local, int domain, const rt::Qos& qos,
+                          bool* zero_copy) {
   rt::Strand sink_strand("sink", ctx.participant());
   std::atomic<uint64_t> received{0};
   std::atomic<bool> same_object{true};
@@ -219,7 +316,7 @@ double kestrel_throughput(rt::Context& ctx, size_t bytes, double duration, bool 
                                                    });
   Peer peer;
   if (!local) peer = start_peer("sink", bytes, duration, domain);
-  rt::Publisher<Ping> pub(ctx, "rt/bench/data", rt::Qos::keep_all());
+  rt::Publisher<Ping> pub(ctx, "rt/bench/data", qos);
   if (!local && !pub.wait_for_remote_subscribers(1, 10)) throw std::runtime_error("sink peer never matched");
   const auto start = Clock::now();
   const auto end = start + std::chrono::duration<double>(duration);
@@ -234,6 +331,7 @@ double kestrel_throughput(rt::Context& ctx, size_t bytes, double duration, bool 
       while (sent - received.load() > 500) std::this_thread::yield();
     }
   }
+  pub.flush();  // this thread is not a strand: send what a batched writer still holds
   if (local) {
     sink_strand.drain();
     const double secs = std::chrono::duration<double>(Clock::now() - start).count();
@@ -264,6 +362,18 @@ int run_peer(const std::vector<std::string>& argv) {
     std::this_thread::sleep_for(std::chrono::duration<double>(duration + 2));
     return 0;
   }
+  if (role == "raw-pong") {
+    RawPingPong ep(ctx, "rt/bench/raw_ping", "rt/bench/raw_pong");
+    const auto end = Clock::now() + std::chrono::duration<double>(duration + 2);
+    while (Clock::now() < end) {
+      if (!ep.wait(DDS_MSECS(100))) continue;
+      bool valid = false;
+      while (ep.take(&valid))
+        if (valid) dds_write(ep.writer, ep.sample);
+    }
+    return 0;
+  }
+  if (role != "sink") throw cli::UsageError("--role must be pong, raw-pong or sink");
   std::atomic<uint64_t> count{0};
   std::atomic<int64_t> first_ns{0}, last_ns{0};
   rt::Subscription<Ping> sub(ctx, "rt/bench/data", rt::Qos::keep_all(), &strand, [&](const rt::MessagePtr<Ping>&) {
@@ -285,89 +395,207 @@ int run_peer(const std::vector<std::string>& argv) {
   return 0;
 }
 
+// One round of every measurement; each baseline right before its Kestrel counterpart.
+struct Round {
+  double k_rtt_local = 0, k_rtt_remote = 0, raw_rtt = 0, dp_rtt = 0, dp_rtt_printed = 0;
+  size_t rtt_samples = 0, raw_samples = 0;
+  double dp_thr = 0, k_thr = 0, k_thr_unbatched = 0, k_thr_local = 0;
+  double dp_stereo = 0, k_stereo = 0, k_stereo_local = 0;
+  bool zero_copy = false, ddsperf_ok = true;
+  std::string ddsperf_note;
+};
+
+Round run_round(rt::Context& ctx, int domain, double duration, const std::function<void(const char*)>& progress) {
+  Round r;
+  auto note = [&](const DdsperfResult& d) {
+    if (!d.available) r.ddsperf_ok = false;
+    if (!d.note.empty()) r.ddsperf_note = d.note;
+  };
+  const size_t small_wire = ping_wire_bytes(kSmall), stereo_wire = ping_wire_bytes(kStereo);
+
+  progress("ddsperf ping/pong 1 KiB");
+  const DdsperfResult dp_lat = run_ddsperf(true, small_wire, domain + 1, duration);
+  note(dp_lat);
+  r.dp_rtt = dp_lat.rtt_median_us;
+  r.dp_rtt_printed = dp_lat.printed_median_us;
+  progress("raw Cyclone C ping/pong 1 KiB, two processes");
+  {
+    Peer pong = start_peer("raw-pong", kSmall, duration, domain);
+    const auto raw = raw_rtt(ctx, kSmall, duration);
+    kill(pong.pid, SIGTERM);
+    finish_peer(pong, 5);
+    r.raw_rtt = median(raw);
+    r.raw_samples = raw.size();
+  }
+  progress("kestrel ping/pong 1 KiB, two processes");
+  {
+    Peer pong = start_peer("pong", kSmall, duration, domain);
+    const auto remote = kestrel_rtt(ctx, kSmall, duration, false);
+    kill(pong.pid, SIGTERM);
+    finish_peer(pong, 5);
+    r.k_rtt_remote = median(remote);
+    r.rtt_samples = remote.size();
+  }
+  progress("kestrel ping/pong 1 KiB, one process");
+  r.k_rtt_local = median(kestrel_rtt(ctx, kSmall, duration, true));
+
+  progress("ddsperf pub/sub 1 KiB");
+  const DdsperfResult dp_thr = run_ddsperf(false, small_wire, domain + 2, duration);
+  note(dp_thr);
+  r.dp_thr = dp_thr.rate_per_s;
+  progress("kestrel throughput 1 KiB, two processes, batched writer");
+  r.k_thr = kestrel_throughput(ctx, kSmall, duration, false, domain, rt::Qos::keep_all().batched(), nullptr);
+  progress("kestrel throughput 1 KiB, two processes, unbatched writer");
+  r.k_thr_unbatched = kestrel_throughput(ctx, kSmall, duration, false, domain, rt::Qos::keep_all(), nullptr);
+
+  progress("ddsperf pub/sub stereo frame");
+  const DdsperfResult dp_stereo = run_ddsperf(false, stereo_wire, domain + 3, duration);
+  note(dp_stereo);
+  r.dp_stereo = dp_stereo.rate_per_s;
+  progress("kestrel throughput stereo frame, two processes");
+  r.k_stereo = kestrel_throughput(ctx, kStereo, duration, false, domain, rt::Qos::keep_all(), nullptr);
+  progress("kestrel throughput stereo frame, one process");
+  r.k_stereo_local = kestrel_throughput(ctx, kStereo, duration, true, domain, rt::Qos::keep_all(), &r.zero_copy);
+  progress("kestrel throughput 1 KiB, one process");
+  r.k_thr_local = kestrel_throughput(ctx, kSmall, duration, true, domain, rt::Qos::keep_all(), nullptr);
+  return r;
+}
+
+// What each row measures, printed with the results so a reader can check like-for-like.
+nlohmann::json configurations() {
+  const std::string small = std::to_string(ping_wire_bytes(kSmall)) + " B serialised";
+  const std::string stereo = std::to_string(ping_wire_bytes(kStereo)) + " B serialised";
+  return {
+      {"kestrel_rtt", "kestrel::msg Ping_ (keyless, " + small + "), Qos::state() = " + rt::Qos::state().describe() +
+                          ", XCDR1; callback on the component strand (own waitset), next ping sent from the "
+                          "pong callback; full round trip, median"},
+      {"raw_cyclone_rtt", "plain Cyclone C API, same type/QoS/trigger as kestrel_rtt (waitset on a read "
+                          "condition, dds_take into a reused buffer, dds_write); full round trip, median"},
+      {"ddsperf_rtt", "ddsperf ping/pong waitset, KeyedSeq (keyed, " + small +
+                          "), reliable keep-last 1; ddsperf prints half the round trip, shown x2"},
+      {"kestrel_throughput_1k", "Ping_ " + small + ", " + rt::Qos::keep_all().batched().describe() +
+                                    "; rate counted by the subscriber process (unbatched writer also shown)"},
+      {"ddsperf_throughput_1k", "ddsperf pub/sub waitset, KeyedSeq " + small +
+                                    ", reliable keep-all, max 10000 samples; ddsperf always batches writes "
+                                    "(dds_write_set_batch(true)); subscriber's rate, median of 1 s windows"},
+      {"stereo", "Ping_ " + stereo + ", " + rt::Qos::keep_all().describe() + " (unbatched; fragmented anyway) vs "
+                                          "ddsperf KeyedSeq " + stereo},
+      {"one_process", "intra-process bus: the published shared_ptr handed to the subscriber's strand, no DDS"}};
+}
+
 int run_bench_dds(const std::vector<std::string>& argv) {
   rt::block_termination_signals();
   cli::Args args(argv, {"json"});
   const bool json = args.flag("json");
   const double duration = args.get_double("duration", 3.0);
+  const long repeat = args.get_int("repeat", 1);
   int domain = static_cast<int>(args.get_int("domain", -1));
   args.reject_unknown();
+  if (!(duration > 0)) throw cli::UsageError("--duration must be > 0");
+  if (repeat < 1 || repeat > 50) throw cli::UsageError("--repeat must be in [1, 50]");
   if (domain < 0) domain = std::getenv("KESTREL_DOMAIN_ID") ? std::atoi(std::getenv("KESTREL_DOMAIN_ID")) : 42;
   if (!std::getenv("CYCLONEDDS_URI"))
     KLOG_WARN("bench", "CYCLONEDDS_URI not set: Cyclone uses its default interface; for loopback numbers run with "
                        "CYCLONEDDS_URI=file://$PWD/config/cyclonedds/loopback.xml");
   log::set_level(log::Level::kWarn);
-  nlohmann::json report;
-  report["duration_s"] = duration;
-  report["domain"] = domain;
   auto progress = [&](const char* what) {
     if (!json) std::fprintf(stderr, "bench dds: %s...\n", what);
   };
 
-  // Raw ddsperf first, on its own domains so nothing else competes.
-  progress("ddsperf ping/pong 1 KiB");
-  const DdsperfResult raw_lat = run_ddsperf(true, kSmall, domain + 1, duration);
-  progress("ddsperf pub/sub 1 KiB");
-  const DdsperfResult raw_thr = run_ddsperf(false, kSmall, domain + 2, duration);
-  progress("ddsperf pub/sub stereo frame");
-  const DdsperfResult raw_stereo = run_ddsperf(false, kStereo, domain + 3, duration);
-
   rt::ContextOptions o;
   o.domain_id = domain;
   rt::Context ctx(o);
-  progress("kestrel ping/pong 1 KiB, one process");
-  const auto local_rtt = kestrel_rtt(ctx, kSmall, duration, true);
-  progress("kestrel ping/pong 1 KiB, two processes");
-  Peer pong = start_peer("pong", kSmall, duration, domain);
-  const auto remote_rtt = kestrel_rtt(ctx, kSmall, duration, false);
-  kill(pong.pid, SIGTERM);
-  finish_peer(pong, 5);
-  progress("kestrel throughput 1 KiB, two processes");
-  const double thr_small = kestrel_throughput(ctx, kSmall, duration, false, domain, nullptr);
-  progress("kestrel throughput stereo frame, two processes");
-  const double thr_stereo = kestrel_throughput(ctx, kStereo, duration, false, domain, nullptr);
-  progress("kestrel throughput stereo frame, one process");
-  bool zero_copy = false;
-  const double thr_stereo_local = kestrel_throughput(ctx, kStereo, duration, true, domain, &zero_copy);
-  progress("kestrel throughput 1 KiB, one process");
-  const double thr_small_local = kestrel_throughput(ctx, kSmall, duration, true, domain, nullptr);
+  std::vector<Round> rounds;
+  for (long i = 0; i < repeat; ++i) {
+    if (!json && repeat > 1) std::fprintf(stderr, "bench dds: round %ld of %ld\n", i + 1, repeat);
+    rounds.push_back(run_round(ctx, domain, duration, progress));
+  }
 
   auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
-  report["latency_1k"] = {{"kestrel_one_process_rtt_median_us", median(local_rtt)},
-                          {"kestrel_two_process_rtt_median_us", median(remote_rtt)},
-                          {"ddsperf_rtt_median_us", raw_lat.rtt_median_us},
-                          {"ratio_kestrel_over_ddsperf", ratio(median(remote_rtt), raw_lat.rtt_median_us)},
-                          {"samples", remote_rtt.size()}};
-  report["throughput_1k"] = {{"kestrel_two_process_per_s", thr_small},
-                             {"kestrel_one_process_per_s", thr_small_local},
-                             {"ddsperf_per_s", raw_thr.rate_per_s},
-                             {"ratio_kestrel_over_ddsperf", ratio(thr_small, raw_thr.rate_per_s)}};
+  auto med = [&](auto field) {
+    std::vector<double> v;
+    for (const auto& r : rounds) v.push_back(field(r));
+    return median(v);
+  };
+  const double k_rtt_remote = med([](const Round& r) { return r.k_rtt_remote; });
+  const double k_rtt_local = med([](const Round& r) { return r.k_rtt_local; });
+  const double raw_rtt = med([](const Round& r) { return r.raw_rtt; });
+  const double dp_rtt = med([](const Round& r) { return r.dp_rtt; });
+  const double k_thr = med([](const Round& r) { return r.k_thr; });
+  const double k_thr_unbatched = med([](const Round& r) { return r.k_thr_unbatched; });
+  const double k_thr_local = med([](const Round& r) { return r.k_thr_local; });
+  const double dp_thr = med([](const Round& r) { return r.dp_thr; });
+  const double k_stereo = med([](const Round& r) { return r.k_stereo; });
+  const double k_stereo_local = med([](const Round& r) { return r.k_stereo_local; });
+  const double dp_stereo = med([](const Round& r) { return r.dp_stereo; });
+  const double lat_ratio = med([&](const Round& r) { return ratio(r.k_rtt_remote, r.dp_rtt); });
+  const double lat_ratio_raw = med([&](const Round& r) { return ratio(r.k_rtt_remote, r.raw_rtt); });
+  const double raw_over_dp = med([&](const Round& r) { return ratio(r.raw_rtt, r.dp_rtt); });
+  const double thr_ratio = med([&](const Round& r) { return ratio(r.k_thr, r.dp_thr); });
+  const double thr_ratio_unbatched = med([&](const Round& r) { return ratio(r.k_thr_unbatched, r.dp_thr); });
+  const double stereo_ratio = med([&](const Round& r) { return ratio(r.k_stereo, r.dp_stereo); });
+  bool zero_copy = true, ddsperf_ok = true;
+  std::string ddsperf_note;
+  for (const auto& r : rounds) {
+    zero_copy = zero_copy && r.zero_copy;
+    ddsperf_ok = ddsperf_ok && r.ddsperf_ok;
+    if (!r.ddsperf_note.empty()) ddsperf_note = r.ddsperf_note;
+  }
+
+  nlohmann::json report;
+  report["duration_s"] = duration;
+  report["repeat"] = repeat;
+  report["domain"] = domain;
+  report["latency_1k"] = {{"kestrel_one_process_rtt_median_us", k_rtt_local},
+                          {"kestrel_two_process_rtt_median_us", k_rtt_remote},
+                          {"raw_cyclone_rtt_median_us", raw_rtt},
+                          {"ddsperf_rtt_median_us", dp_rtt},
+                          {"ddsperf_printed_median_us", med([](const Round& r) { return r.dp_rtt_printed; })},
+                          {"ratio_kestrel_over_ddsperf", lat_ratio},
+                          {"ratio_kestrel_over_raw_cyclone", lat_ratio_raw},
+                          {"ratio_raw_cyclone_over_ddsperf", raw_over_dp},
+                          {"samples", rounds.back().rtt_samples}};
+  report["throughput_1k"] = {{"kestrel_two_process_per_s", k_thr},
+                             {"kestrel_two_process_unbatched_per_s", k_thr_unbatched},
+                             {"kestrel_one_process_per_s", k_thr_local},
+                             {"ddsperf_per_s", dp_thr},
+                             {"ratio_kestrel_over_ddsperf", thr_ratio},
+                             {"ratio_unbatched_over_ddsperf", thr_ratio_unbatched}};
   report["throughput_stereo_frame"] = {{"bytes", kStereo},
-                                       {"kestrel_two_process_hz", thr_stereo},
-                                       {"kestrel_one_process_hz", thr_stereo_local},
+                                       {"kestrel_two_process_hz", k_stereo},
+                                       {"kestrel_one_process_hz", k_stereo_local},
                                        {"one_process_zero_copy", zero_copy},
-                                       {"ddsperf_hz", raw_stereo.rate_per_s},
-                                       {"ratio_kestrel_over_ddsperf", ratio(thr_stereo, raw_stereo.rate_per_s)}};
-  report["ddsperf_available"] = raw_lat.available && raw_thr.available;
-  if (!raw_lat.note.empty()) report["ddsperf_note"] = raw_lat.note;
-  const bool pass = report["latency_1k"]["ratio_kestrel_over_ddsperf"].get<double>() <= 1.5 &&
-                    report["throughput_1k"]["ratio_kestrel_over_ddsperf"].get<double>() >= 0.7 && thr_stereo >= 200 &&
-                    thr_stereo_local >= 10000 && zero_copy;
+                                       {"ddsperf_hz", dp_stereo},
+                                       {"ratio_kestrel_over_ddsperf", stereo_ratio}};
+  report["configurations"] = configurations();
+  report["ddsperf_available"] = ddsperf_ok;
+  if (!ddsperf_note.empty()) report["ddsperf_note"] = ddsperf_note;
+  const bool pass = ddsperf_ok && lat_ratio <= 1.5 && thr_ratio >= 0.7 && k_stereo >= 200 && k_stereo_local >= 10000 &&
+                    zero_copy;
   report["meets_targets"] = pass;
   if (json) {
     std::printf("%s\n", report.dump(2).c_str());
-  } else {
-    std::printf("                         kestrel(1 proc)  kestrel(2 proc)  ddsperf(2 proc)  ratio\n");
-    std::printf("RTT 1 KiB median (us)    %15.1f  %15.1f  %15.1f  %5.2f\n", median(local_rtt), median(remote_rtt),
-                raw_lat.rtt_median_us, ratio(median(remote_rtt), raw_lat.rtt_median_us));
-    std::printf("1 KiB samples/s          %15.0f  %15.0f  %15.0f  %5.2f\n", thr_small_local, thr_small,
-                raw_thr.rate_per_s, ratio(thr_small, raw_thr.rate_per_s));
-    std::printf("stereo frame (600 KiB)/s %15.0f  %15.1f  %15.1f  %5.2f\n", thr_stereo_local, thr_stereo,
-                raw_stereo.rate_per_s, ratio(thr_stereo, raw_stereo.rate_per_s));
-    std::printf("one-process stereo frames delivered without copy: %s\n", zero_copy ? "yes" : "NO");
-    std::printf("targets (latency <= 1.5x, throughput >= 0.7x, stereo >= 200 Hz, local >= 10 kHz): %s\n",
-                pass ? "met" : "NOT met");
+    return 0;
   }
+  std::printf("medians over %ld round(s) of %.1f s per measurement\n", repeat, duration);
+  std::printf("                          kestrel(1 proc)  kestrel(2 proc)  raw C(2 proc)  ddsperf(2 proc)  ratio\n");
+  std::printf("RTT 1 KiB median (us)     %15.1f  %15.1f  %13.1f  %15.1f  %5.2f  (vs raw C %.2f)\n", k_rtt_local,
+              k_rtt_remote, raw_rtt, dp_rtt, lat_ratio, lat_ratio_raw);
+  std::printf("1 KiB samples/s, batched  %15.0f  %15.0f  %13s  %15.0f  %5.2f\n", k_thr_local, k_thr, "-", dp_thr,
+              thr_ratio);
+  std::printf("1 KiB samples/s, unbatched%15s  %15.0f  %13s  %15s  %5.2f\n", "", k_thr_unbatched, "-", "",
+              thr_ratio_unbatched);
+  std::printf("stereo frame (600 KiB)/s  %15.0f  %15.1f  %13s  %15.1f  %5.2f\n", k_stereo_local, k_stereo, "-",
+              dp_stereo, stereo_ratio);
+  std::printf("ddsperf prints half the RTT (%.1f us); shown x2. raw C / ddsperf RTT = %.2f\n",
+              med([](const Round& r) { return r.dp_rtt_printed; }), raw_over_dp);
+  std::printf("one-process stereo frames delivered without copy: %s\n", zero_copy ? "yes" : "NO");
+  std::printf("configurations:\n");
+  for (const auto& kv : report["configurations"].items())
+    std::printf("  %-22s %s\n", kv.key().c_str(), kv.value().get<std::string>().c_str());
+  if (!ddsperf_note.empty()) std::printf("ddsperf: %s\n", ddsperf_note.c_str());
+  std::printf("targets (latency <= 1.5x, throughput >= 0.7x, stereo >= 200 Hz, local >= 10 kHz): %s\n",
+              pass ? "met" : "NOT met");
   return 0;
 }
 
@@ -375,10 +603,10 @@ int run_bench_dds(const std::vector<std::string>& argv) {
 }  // namespace kestrel::launch
 
 KESTREL_REGISTER_COMMAND("bench dds", "DDS latency/throughput through Kestrel vs raw ddsperf",
-                         "kestrel bench dds [--duration S] [--domain N] [--json]\n"
+                         "kestrel bench dds [--duration S] [--repeat N] [--domain N] [--json]\n"
                          "Run with CYCLONEDDS_URI=file://$PWD/config/cyclonedds/loopback.xml for loopback numbers.\n"
                          "Uses domains N..N+3 (N = --domain or $KESTREL_DOMAIN_ID or 42).",
                          kestrel::launch::run_bench_dds);
 KESTREL_REGISTER_COMMAND("bench dds-peer", "(internal) peer process of `kestrel bench dds`",
-                         "kestrel bench dds-peer --role pong|sink --duration S --domain N",
+                         "kestrel bench dds-peer --role pong|raw-pong|sink --duration S --domain N",
                          kestrel::launch::run_peer);

@@ -7,6 +7,7 @@
 
 #include "kestrel/rt/cdr.h"
 #include "kestrel/rt/node.h"
+#include "rt_test_util.h"
 
 namespace kestrel::rt {
 namespace {
@@ -14,15 +15,7 @@ namespace {
 using Frame = kestrel_msg_dds__StereoFrame_;
 using Ping = kestrel_msg_dds__Ping_;
 
-template <class Pred>
-bool wait_until(Pred pred, double timeout_s = 5.0) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-  while (!pred()) {
-    if (std::chrono::steady_clock::now() > end) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
-  return true;
-}
+using test::wait_until;
 
 TEST(IntraProcess, EverySubscriberGetsTheSameObject) {
   Context context;

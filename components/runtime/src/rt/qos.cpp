@@ -17,7 +17,8 @@ Qos Qos::by_name(const std::string& name) {
 std::string Qos::describe() const {
   return std::string(reliable ? "reliable" : "best-effort") + ", " +
          (transient_local ? "transient-local" : "volatile") +
-         (depth > 0 ? ", keep-last " + std::to_string(depth) : std::string(", keep-all"));
+         (depth > 0 ? ", keep-last " + std::to_string(depth) : std::string(", keep-all")) +
+         (batch ? ", batched writes" : "");
 }
 
 dds_qos_t* make_dds_qos(const Qos& qos, bool for_reader) {

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "kestrel/common/log.h"
+#include "kestrel/rt/publisher.h"
 
 namespace kestrel::rt {
 
@@ -40,7 +41,7 @@ void Strand::attach_reader(dds_entity_t reader, std::function<void()> on_data) {
   if (cond < 0) throw std::runtime_error("cannot create readcondition: " + std::string(dds_strretcode(-cond)));
   {
     std::lock_guard<std::mutex> lock(readers_mutex_);
-    readers_[cond] = {reader, std::move(on_data)};
+    readers_[cond] = {reader, std::make_shared<const std::function<void()>>(std::move(on_data))};
   }
   dds_waitset_attach(waitset_, cond, cond);
 }
@@ -82,11 +83,17 @@ void Strand::run_waitset() {
       if (stopping && tasks_.empty()) return;
       if (!tasks_.empty()) continue;
     }
-    const dds_return_t n = dds_waitset_wait(waitset_, triggered.data(), triggered.size(), DDS_SECS(1));
+    dds_return_t n = 0;
+    if (batched_writes_pending()) {
+      // Flush only when no more work is ready, so consecutive callbacks share datagrams.
+      n = dds_waitset_wait(waitset_, triggered.data(), triggered.size(), 0);
+      if (n == 0) flush_batched_writes();
+    }
+    if (n == 0) n = dds_waitset_wait(waitset_, triggered.data(), triggered.size(), DDS_SECS(1));
     for (dds_return_t i = 0; i < n; ++i) {
       const auto cond = static_cast<dds_entity_t>(triggered[i]);
       if (cond == guard_) continue;
-      std::function<void()> fn;
+      std::shared_ptr<const std::function<void()>> fn;
       {
         std::lock_guard<std::mutex> lock(readers_mutex_);
         auto it = readers_.find(cond);
@@ -98,7 +105,7 @@ void Strand::run_waitset() {
         busy_ = true;
       }
       try {
-        fn();
+        (*fn)();
       } catch (const std::exception& e) {
         KLOG_ERROR(name_, "callback threw: " << e.what());
       }
@@ -139,6 +146,14 @@ void Strand::stop() {
 void Strand::run() {
   for (;;) {
     std::function<void()> task;
+    if (batched_writes_pending()) {
+      bool idle;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        idle = tasks_.empty();
+      }
+      if (idle) flush_batched_writes();
+    }
     {
       std::unique_lock<std::mutex> lock(mutex_);
       wake_.wait(lock, [&] { return stopping_ || !tasks_.empty(); });

@@ -23,7 +23,12 @@ SubscriptionBase::SubscriptionBase(Context& context, std::string topic, const dd
       strand_(strand),
       callback_(std::move(callback)) {}
 
-SubscriptionBase::~SubscriptionBase() { stop(); }
+SubscriptionBase::~SubscriptionBase() {
+  stop();
+  // Not in stop(): a take running on the strand holds a reference to this object, so only
+  // here is it certain that none uses the spares.
+  for (void* p : spare_samples_) dds_sample_free(p, type_, DDS_FREE_ALL);
+}
 
 void SubscriptionBase::start() {
   const dds_entity_t t = context_.topic(topic_, type_);
@@ -77,28 +82,39 @@ void SubscriptionBase::stop() {
 
 void SubscriptionBase::take_from_dds() {
   constexpr int kBatch = 16;
+  const dds_topic_descriptor_t* type = type_;
+  auto free_sample = [type](const void* p) { dds_sample_free(const_cast<void*>(p), type, DDS_FREE_ALL); };
   for (;;) {
     void* samples[kBatch];
     dds_sample_info_t infos[kBatch];
-    for (auto& s : samples) s = dds_alloc(type_->m_size);
+    for (auto& s : samples) {
+      if (spare_samples_.empty()) {
+        s = dds_alloc(type_->m_size);
+      } else {
+        s = spare_samples_.back();
+        spare_samples_.pop_back();
+      }
+    }
     const int n = dds_take(reader_, samples, infos, kBatch, kBatch);
     const int taken = n > 0 ? n : 0;
     for (int i = 0; i < kBatch; ++i) {
-      if (i < taken && infos[i].valid_data) {
-        const dds_topic_descriptor_t* type = type_;
-        std::shared_ptr<const void> owned(samples[i],
-                                          [type](const void* p) { dds_sample_free(const_cast<void*>(p), type, DDS_FREE_ALL); });
-        if (strand_->in_strand()) {
-          // Already on the strand: dispatch directly (the reader's own history is the queue).
-          if (enabled_.load() && !stopped_.load()) {
-            received_.fetch_add(1);
-            callback_(owned);
-          }
-        } else {
-          deliver(owned);
+      if (i >= taken) {
+        spare_samples_.push_back(samples[i]);  // untouched by dds_take: still zeroed
+        continue;
+      }
+      if (!infos[i].valid_data) {
+        free_sample(samples[i]);
+        continue;
+      }
+      std::shared_ptr<const void> owned(samples[i], free_sample);
+      if (strand_->in_strand()) {
+        // Already on the strand: dispatch directly (the reader's own history is the queue).
+        if (enabled_.load() && !stopped_.load()) {
+          received_.fetch_add(1);
+          callback_(owned);
         }
       } else {
-        dds_sample_free(samples[i], type_, DDS_FREE_ALL);
+        deliver(owned);
       }
     }
     if (n < kBatch) break;

@@ -5,6 +5,11 @@
 //   events : reliable, volatile, keep-last 1000 (goals, loop events)
 //   log    : reliable, transient-local, keep-last 1000 (event logs late joiners replay; tests
 //            that must not lose the samples sent while discovery completes)
+// Any profile can be `.batched()`: the DDS writer then packs consecutive samples into one
+// datagram (Cyclone's write batching, which ddsperf enables for its throughput runs) and sends
+// them when the datagram is full, when the publishing strand runs out of work, or on
+// Publisher::flush(). That is ~3x the samples/s for small messages, at the price of latency
+// up to the end of the current burst of work; leave it off for request/response topics.
 #pragma once
 
 #include <dds/dds.h>
@@ -17,6 +22,7 @@ struct Qos {
   bool reliable = true;
   bool transient_local = false;
   int depth = 10;  ///< keep-last depth; <= 0 means keep-all
+  bool batch = false;  ///< write batching of the DDS writer (see above); readers ignore it
 
   static Qos sensor() { return {false, false, 5}; }
   static Qos state() { return {true, false, 10}; }
@@ -27,6 +33,12 @@ struct Qos {
   static Qos keep_all() { return {true, false, 0}; }
   /// "sensor" | "state" | "map" | "events" | "log"; throws std::invalid_argument.
   static Qos by_name(const std::string& name);
+  /// This profile with write batching on (only the writer side changes; it matches the same readers).
+  Qos batched() const {
+    Qos q = *this;
+    q.batch = true;
+    return q;
+  }
   std::string describe() const;
 };
 

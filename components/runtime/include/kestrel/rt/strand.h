@@ -6,14 +6,17 @@
 // attached to it are taken and dispatched on the strand thread itself (one thread hop from the
 // network to the callback, like an rclcpp executor), and posted tasks wake it through a guard
 // condition. Without a participant it blocks on a condition variable. Nothing busy-waits.
+// Before it blocks, a strand flushes the batched publishers its callbacks wrote to, so a burst
+// of batched samples leaves in as few datagrams as possible and none is held back.
 #pragma once
 
 #include <dds/dds.h>
 
 #include <condition_variable>
 #include <deque>
-#include <map>
 #include <functional>
+#include <map>
+#include <memory>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -54,7 +57,8 @@ class Strand {
   dds_entity_t waitset_ = 0;
   dds_entity_t guard_ = 0;
   std::mutex readers_mutex_;
-  std::map<dds_entity_t, std::pair<dds_entity_t, std::function<void()>>> readers_;  // cond -> (reader, fn)
+  // cond -> (reader, fn); shared so dispatch copies a pointer, not the function object
+  std::map<dds_entity_t, std::pair<dds_entity_t, std::shared_ptr<const std::function<void()>>>> readers_;
   std::thread worker_;
 };
 

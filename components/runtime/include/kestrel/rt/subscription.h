@@ -12,6 +12,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include "kestrel/rt/context.h"
 #include "kestrel/rt/message.h"
@@ -57,6 +58,9 @@ class SubscriptionBase : public LocalSink, public std::enable_shared_from_this<S
   std::atomic<bool> stopped_{false};
   std::atomic<uint64_t> received_{0};
   std::atomic<uint64_t> dropped_{0};
+  // Zeroed sample buffers dds_take did not fill, reused by the next take (only the taking
+  // thread touches them) instead of allocating and freeing a full batch per wake-up.
+  std::vector<void*> spare_samples_;
 };
 
 template <class T>
