@@ -107,13 +107,9 @@ cv::Mat prefilter_xsobel(const cv::Mat& img, int cap) {
 
 // Each row reversed and zero padded: rrev(y, j) = img(y, W-1-j) for j < W.
 cv::Mat reverse_rows(const cv::Mat& img, int pad) {
-  const int W = img.cols;
-  cv::Mat out = cv::Mat::zeros(img.rows, W + pad, CV_8U);
-  for (int y = 0; y < img.rows; ++y) {
-    const uint8_t* s = img.ptr<uint8_t>(y);
-    uint8_t* d = out.ptr<uint8_t>(y);
-    for (int j = 0; j < W; ++j) d[j] = s[W - 1 - j];
-  }
+  cv::Mat out = cv::Mat::zeros(img.rows, img.cols + pad, CV_8U);
+  cv::Mat head = out(cv::Rect(0, 0, img.cols, img.rows));
+  cv::flip(img, head, 1);
   return out;
 }
 
@@ -521,32 +517,38 @@ cv::Mat DisparityMatcher::compute(const cv::Mat& left_in, const cv::Mat& right_i
 
 void filter_speckles(cv::Mat* disparity, int max_size, float max_diff) {
   CV_Assert(disparity->type() == CV_32F);
-  const int W = disparity->cols, H = disparity->rows;
-  thread_local std::vector<int32_t> label, stack, region;  // reused: no per-frame page faults
-  label.assign(static_cast<size_t>(W) * H, 0);
+  const int W = disparity->cols, H = disparity->rows, PW = W + 2;
+  // A NaN frame around a copy of the map ends every region at the border without bounds checks
+  // or index divisions in the flood fill. Reused buffers: no per-frame page faults.
+  thread_local std::vector<float> pd;
+  thread_local std::vector<int32_t> label, stack, region;
+  pd.assign(static_cast<size_t>(PW) * (H + 2), kNaN);
+  for (int y = 0; y < H; ++y)
+    std::copy_n(disparity->ptr<float>(y), W, pd.data() + static_cast<size_t>(y + 1) * PW + 1);
+  label.assign(pd.size(), 0);
+  const float* d = pd.data();
   int next = 0;
-  float* d = disparity->ptr<float>(0);
-  CV_Assert(disparity->isContinuous());
-  for (int start = 0; start < W * H; ++start) {
-    if (label[start] || std::isnan(d[start])) continue;
-    ++next;
-    stack.assign(1, start);
-    region.clear();
-    label[start] = next;
-    while (!stack.empty()) {
-      const int i = stack.back();
-      stack.pop_back();
-      region.push_back(i);
-      const int x = i % W, y = i / W;
-      const int nb[4] = {x > 0 ? i - 1 : -1, x + 1 < W ? i + 1 : -1, y > 0 ? i - W : -1, y + 1 < H ? i + W : -1};
-      for (int j : nb) {
-        if (j < 0 || label[j] || std::isnan(d[j]) || std::fabs(d[j] - d[i]) > max_diff) continue;
-        label[j] = next;
-        stack.push_back(j);
+  for (int y = 0; y < H; ++y) {
+    for (int x = 0; x < W; ++x) {
+      const int start = (y + 1) * PW + x + 1;
+      if (label[start] || std::isnan(d[start])) continue;
+      ++next;
+      stack.assign(1, start);
+      region.clear();
+      label[start] = next;
+      while (!stack.empty()) {
+        const int i = stack.back();
+        stack.pop_back();
+        region.push_back(i);
+        for (int j : {i - 1, i + 1, i - PW, i + PW}) {
+          if (label[j] || std::isnan(d[j]) || std::fabs(d[j] - d[i]) > max_diff) continue;
+          label[j] = next;
+          stack.push_back(j);
+        }
       }
+      if (static_cast<int>(region.size()) < max_size)
+        for (int i : region) disparity->at<float>(i / PW - 1, i % PW - 1) = kNaN;
     }
-    if (static_cast<int>(region.size()) < max_size)
-      for (int i : region) d[i] = kNaN;
   }
 }
 

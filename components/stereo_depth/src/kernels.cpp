@@ -1074,19 +1074,49 @@ void select_row(const float* cost, const SelectParams& p, float* out, SelectScra
   select_row_scalar(cost, p, out, &s->rcostf, s);
 }
 
+#if defined(KESTREL_STEREO_AVX2)
+// 32 pixels per step of census_cs9x7; returns the first column left for the narrower paths.
+__attribute__((target("avx2"))) int census_row_avx2(const uint8_t* centre, int PW, int W,
+                                                    const std::vector<Pair>& pairs, uint8_t* planes[4],
+                                                    size_t out_offset) {
+  const __m256i flip = _mm256_set1_epi8(static_cast<char>(0x80)), one = _mm256_set1_epi8(1);
+  int x = 0;
+  for (; x + 32 <= W; x += 32) {
+    __m256i acc[4] = {_mm256_setzero_si256(), _mm256_setzero_si256(), _mm256_setzero_si256(), _mm256_setzero_si256()};
+    for (size_t b = 0; b < pairs.size(); ++b) {
+      const ptrdiff_t off = static_cast<ptrdiff_t>(pairs[b].dy) * PW + pairs[b].dx;
+      const __m256i a = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(centre + x + off));
+      const __m256i c = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(centre + x - off));
+      const __m256i gt = _mm256_cmpgt_epi8(_mm256_xor_si256(a, flip), _mm256_xor_si256(c, flip));
+      __m256i& q = acc[b / 8];
+      q = _mm256_or_si256(_mm256_add_epi8(q, q), _mm256_and_si256(gt, one));
+    }
+    for (int p = 0; p < 4; ++p)
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(planes[p] + out_offset + x), acc[p]);
+  }
+  return x;
+}
+#endif
+
 void census_cs9x7(const uint8_t* img, int W, int H, int stride, uint8_t* planes[4], Isa isa) {
   static const std::vector<Pair> pairs = census_pairs();
   // Replicated 4/3-pixel border so every pixel sees a full window.
   const int PW = W + 8 + 16, PH = H + 6;
-  std::vector<uint8_t> pad(static_cast<size_t>(PW) * PH);
+  thread_local std::vector<uint8_t> pad;  // reused: no per-frame page faults
+  pad.resize(static_cast<size_t>(PW) * PH);
   for (int y = 0; y < PH; ++y) {
     const uint8_t* src = img + static_cast<size_t>(std::clamp(y - 3, 0, H - 1)) * stride;
     uint8_t* dst = pad.data() + static_cast<size_t>(y) * PW;
-    for (int x = 0; x < PW; ++x) dst[x] = src[std::clamp(x - 4, 0, W - 1)];
+    std::memset(dst, src[0], 4);
+    std::memcpy(dst + 4, src, static_cast<size_t>(W));
+    std::memset(dst + 4 + W, src[W - 1], static_cast<size_t>(PW - 4 - W));
   }
   auto at = [&](int y, int x) { return pad.data() + static_cast<size_t>(y + 3) * PW + (x + 4); };
   for (int y = 0; y < H; ++y) {
     int x = 0;
+#if defined(KESTREL_STEREO_AVX2)
+    if (isa == Isa::kAvx2) x = census_row_avx2(at(y, 0), PW, W, pairs, planes, static_cast<size_t>(y) * W);
+#endif
 #if defined(KESTREL_STEREO_SSE2)
     if (isa != Isa::kScalar) {
       const __m128i flip = _mm_set1_epi8(static_cast<char>(0x80)), one = _mm_set1_epi8(1);
