@@ -162,18 +162,17 @@ void print_stats(MapperPeer& peer) {
   });
 }
 
-// DISABLED (known bug, found at the end of the founding session): on an idle machine the DDS
-// replica (initial snapshot + 8 deltas) ends at the same sequence as the mapper but with more
-// nodes than the snapshot `kestrel map save` writes (9141 vs 8486: pruning differs); under load
-// it passed. The exact-replica property holds in the library test (octomap_mapper_test); the
-// DDS path (TopicMapReplica holding early deltas / snapshot timing) needs investigation.
-// Run it with --gtest_also_run_disabled_tests.
-TEST(MapperComponent, DISABLED_ReplicaOverDdsEqualsSavedMapSurvivesBadInputAndAutosaves) {
+// Root cause of the former known bug (replica with more nodes than the saved map on an idle
+// machine): `kestrel map save` saved the latest *periodic* snapshot, which on a fast machine was
+// still a few deltas older than the state the replica had reached. map save now joins as a
+// late replica (snapshot + transient-local deltas). The snapshot period here is an hour, so only
+// the state-0 snapshot exists: every check below depends on the delta stream being exact.
+TEST(MapperComponent, ReplicaOverDdsEqualsSavedMapSurvivesBadInputAndAutosaves) {
   const std::string dir = tmpdir();
   const std::string autosave = dir + "/autosave.ot";
   write_file(dir + "/mapper.yaml",
              "processes:\n  - name: mapper\n    components:\n      - type: octomap_mapper\n        name: mapper\n"
-             "        parameters: {resolution: 0.1, max_range: 7.0, threads: 1, snapshot_period_s: 0.5,\n"
+             "        parameters: {resolution: 0.1, max_range: 7.0, threads: 1, snapshot_period_s: 3600,\n"
              "                     match_timeout_s: 5.0, autosave_path: \"" + autosave + "\", autosave_period_s: 3600}\n");
   Child launcher = spawn({kestrel_bin(), "launch", dir + "/mapper.yaml"}, dir + "/launch.log");
   rt::Context ctx;
@@ -200,26 +199,47 @@ TEST(MapperComponent, DISABLED_ReplicaOverDdsEqualsSavedMapSurvivesBadInputAndAu
   EXPECT_NE(out.find("\"sequence\": " + std::to_string(kFrames)), std::string::npos) << out;
   EXPECT_GT(load_map(dir + "/saved.bt")->getNumLeafNodes(), 0u);
 
-  // A late joiner gets the latest snapshot from the transient-local history at once.
+  // A late joiner (snapshot of state 0 + the transient-local delta history) reaches the newest
+  // state and equals the replica that followed from the start. The time is printed, not asserted
+  // (docs/mapping.md has the measured values; acceptance: < 1 s).
   {
     rt::Strand strand("late", ctx.participant());
     std::mutex m;
-    uint64_t seq = std::numeric_limits<uint64_t>::max();
+    TopicMapReplica late;
     const auto t0 = std::chrono::steady_clock::now();
     double got_s = -1;
-    rt::Subscription<SnapshotMsg> late(ctx, "rt/map/snapshot", rt::Qos::map(), &strand,
-                                       [&](const rt::MessagePtr<SnapshotMsg>& s) {
-                                         std::lock_guard<std::mutex> l(m);
-                                         if (got_s < 0)
-                                           got_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0)
-                                                       .count();
-                                         seq = s->sequence_number;
-                                       });
-    ASSERT_TRUE(eventually([&] { std::lock_guard<std::mutex> l(m); return got_s >= 0; }, 5));
+    auto note = [&] {
+      if (got_s < 0 && late.synced() && late.sequence() == static_cast<uint64_t>(kFrames))
+        got_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    };
+    {
+      rt::Subscription<SnapshotMsg> snaps(ctx, "rt/map/snapshot", rt::Qos::map(), &strand,
+                                          [&](const rt::MessagePtr<SnapshotMsg>& s) {
+                                            std::lock_guard<std::mutex> l(m);
+                                            late.on_snapshot(*s);
+                                            note();
+                                          });
+      rt::Subscription<DeltaMsg> deltas(ctx, "rt/map/delta", rt::Qos::log(), &strand,
+                                        [&](const rt::MessagePtr<DeltaMsg>& d) {
+                                          std::lock_guard<std::mutex> l(m);
+                                          late.on_delta(*d);
+                                          note();
+                                        });
+      ASSERT_TRUE(eventually([&] { std::lock_guard<std::mutex> l(m); return got_s >= 0; }, 10))
+          << "late joiner never reached state " << kFrames;
+      strand.drain();
+    }
+    strand.stop();
     std::lock_guard<std::mutex> l(m);
-    EXPECT_LT(got_s, 1.0);
-    EXPECT_EQ(seq, static_cast<uint64_t>(kFrames));
-    std::printf("late joiner got snapshot %llu after %.3f s\n", static_cast<unsigned long long>(seq), got_s);
+    EXPECT_EQ(late.snapshots_applied(), 1u);
+    EXPECT_EQ(late.deltas_applied(), static_cast<size_t>(kFrames));
+    peer.locked([&](TopicMapReplica& r, auto&) {
+      std::string why;
+      EXPECT_TRUE(trees_identical(*late.tree(), *r.tree(), &why)) << why;
+      return 0;
+    });
+    std::printf("late joiner reached state %d (1 snapshot + %zu deltas) after %.3f s\n", kFrames,
+                late.deltas_applied(), got_s);
   }
 
   // Bad input: NaN points in an is_dense cloud, a cloud without z. Both dropped, the process lives on.
