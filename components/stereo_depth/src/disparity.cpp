@@ -148,9 +148,11 @@ detail::SelectParams select_params(const DisparityOptions& o, int W, int margin)
 }
 
 // ------------------------------------------------------------------ block matching
-template <typename Sum, typename Accumulate>
+// accumulate(l, rrev, subtract, colsum) adds/removes one image row; slide(l_add, r_add, l_sub,
+// r_sub, colsum) moves the window down by one row.
+template <typename Sum, typename Accumulate, typename Slide>
 void bm_band(const cv::Mat& L, const cv::Mat& Rrev, const DisparityOptions& o, Isa isa, const Band& band,
-             Accumulate accumulate, cv::Mat* disp) {
+             Accumulate accumulate, Slide slide, cv::Mat* disp) {
   const int W = L.cols, H = L.rows, D = o.max_disparity - o.min_disparity, r = o.block_size / 2;
   const int y0 = std::max(band.out_begin, r), y1 = std::min(band.out_end, H - r);
   if (y0 >= y1) return;
@@ -159,10 +161,9 @@ void bm_band(const cv::Mat& L, const cv::Mat& Rrev, const DisparityOptions& o, I
   const detail::SelectParams sp = select_params(o, W, r);
   for (int yy = y0 - r; yy <= y0 + r; ++yy) accumulate(L.ptr<uint8_t>(yy), Rrev.ptr<uint8_t>(yy), false, colsum.data());
   for (int y = y0; y < y1; ++y) {
-    if (y > y0) {
-      accumulate(L.ptr<uint8_t>(y + r), Rrev.ptr<uint8_t>(y + r), false, colsum.data());
-      accumulate(L.ptr<uint8_t>(y - r - 1), Rrev.ptr<uint8_t>(y - r - 1), true, colsum.data());
-    }
+    if (y > y0)
+      slide(L.ptr<uint8_t>(y + r), Rrev.ptr<uint8_t>(y + r), L.ptr<uint8_t>(y - r - 1), Rrev.ptr<uint8_t>(y - r - 1),
+            colsum.data());
     detail::box_filter_row(colsum.data(), W, D, r, box.data(), isa);
     detail::select_row(box.data(), sp, disp->ptr<float>(y), &scratch, isa);
   }
@@ -480,7 +481,6 @@ cv::Mat DisparityMatcher::compute(const cv::Mat& left_in, const cv::Mat& right_i
   const Isa isa = detail::choose_isa(o.force_scalar);
   cv::Mat disp(L.size(), CV_32F, cv::Scalar(kNaN));
   const int W = L.cols, D = o.max_disparity - o.min_disparity, pad = o.max_disparity + 32;
-  (void)D;
   switch (o.method) {
     case MatchMethod::kBmSad:
     case MatchMethod::kBmSsd: {
@@ -489,13 +489,26 @@ cv::Mat DisparityMatcher::compute(const cv::Mat& left_in, const cv::Mat& right_i
       const cv::Mat Rrev = reverse_rows(Rf, pad);
       run_bands(L.rows, o.threads, 0, [&](const Band& b) {
         if (o.method == MatchMethod::kBmSad) {
-          bm_band<uint16_t>(Lf, Rrev, o, isa, b, [&](const uint8_t* l, const uint8_t* r, bool sub, uint16_t* cs) {
-            detail::accumulate_absdiff(l, r, W, o.max_disparity - o.min_disparity, o.min_disparity, sub, cs, isa);
-          }, &disp);
+          bm_band<uint16_t>(
+              Lf, Rrev, o, isa, b,
+              [&](const uint8_t* l, const uint8_t* r, bool sub, uint16_t* cs) {
+                detail::accumulate_absdiff(l, r, W, D, o.min_disparity, sub, cs, isa);
+              },
+              [&](const uint8_t* la, const uint8_t* ra, const uint8_t* ls, const uint8_t* rs, uint16_t* cs) {
+                detail::update_absdiff(la, ra, ls, rs, W, D, o.min_disparity, cs, isa);
+              },
+              &disp);
         } else {
-          bm_band<int32_t>(Lf, Rrev, o, isa, b, [&](const uint8_t* l, const uint8_t* r, bool sub, int32_t* cs) {
-            detail::accumulate_sqdiff(l, r, W, o.max_disparity - o.min_disparity, o.min_disparity, sub, cs, isa);
-          }, &disp);
+          auto acc = [&](const uint8_t* l, const uint8_t* r, bool sub, int32_t* cs) {
+            detail::accumulate_sqdiff(l, r, W, D, o.min_disparity, sub, cs, isa);
+          };
+          bm_band<int32_t>(
+              Lf, Rrev, o, isa, b, acc,
+              [&](const uint8_t* la, const uint8_t* ra, const uint8_t* ls, const uint8_t* rs, int32_t* cs) {
+                acc(la, ra, false, cs);
+                acc(ls, rs, true, cs);
+              },
+              &disp);
         }
       });
       break;

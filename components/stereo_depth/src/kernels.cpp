@@ -1006,6 +1006,56 @@ bool sgm_band_fused_avx2(const SgmFusedCost& cost, int W, int D, int min_d, int 
 }
 
 
+namespace {
+#if defined(KESTREL_STEREO_AVX2)
+__attribute__((target("avx2"))) void update_absdiff_avx2(const uint8_t* la, const uint8_t* ra, const uint8_t* ls,
+                                                         const uint8_t* rs, int W, int D, int min_d,
+                                                         uint16_t* colsum) {
+  for (int x = 0; x < W; ++x) {
+    const __m256i va = _mm256_set1_epi8(static_cast<char>(la[x])), vs = _mm256_set1_epi8(static_cast<char>(ls[x]));
+    const uint8_t* pa = ra + (W - 1 - x + min_d);
+    const uint8_t* ps = rs + (W - 1 - x + min_d);
+    uint16_t* cs = colsum + static_cast<size_t>(x) * D;
+    for (int k = 0; k < D; k += 16) {
+      // 16 disparities per step keeps every D that is a multiple of 16 on this path.
+      const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(pa + k));
+      const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(ps + k));
+      const __m128i la128 = _mm256_castsi256_si128(va), ls128 = _mm256_castsi256_si128(vs);
+      const __m128i da = _mm_or_si128(_mm_subs_epu8(la128, a), _mm_subs_epu8(a, la128));
+      const __m128i db = _mm_or_si128(_mm_subs_epu8(ls128, b), _mm_subs_epu8(b, ls128));
+      __m256i* p = reinterpret_cast<__m256i*>(cs + k);
+      const __m256i delta = _mm256_sub_epi16(_mm256_cvtepu8_epi16(da), _mm256_cvtepu8_epi16(db));
+      _mm256_storeu_si256(p, _mm256_add_epi16(_mm256_loadu_si256(p), delta));
+    }
+  }
+}
+
+__attribute__((target("avx2"))) void box_filter_row_avx2(const uint16_t* colsum, int W, int D, int r,
+                                                         uint16_t* out) {
+  if (W < 2 * r + 1) return;
+  for (int k = 0; k < D; k += 16) {
+    __m256i acc = _mm256_setzero_si256();
+    for (int i = 0; i <= 2 * r; ++i)
+      acc = _mm256_add_epi16(
+          acc, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(colsum + static_cast<size_t>(i) * D + k)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + static_cast<size_t>(r) * D + k), acc);
+  }
+  for (int x = r + 1; x < W - r; ++x) {
+    const uint16_t* a = colsum + static_cast<size_t>(x + r) * D;
+    const uint16_t* s = colsum + static_cast<size_t>(x - r - 1) * D;
+    const uint16_t* prev = out + static_cast<size_t>(x - 1) * D;
+    uint16_t* cur = out + static_cast<size_t>(x) * D;
+    for (int k = 0; k < D; k += 16) {
+      const __m256i v = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(prev + k));
+      const __m256i va = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(a + k));
+      const __m256i vs = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + k));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(cur + k), _mm256_sub_epi16(_mm256_add_epi16(v, va), vs));
+    }
+  }
+}
+#endif
+}  // namespace
+
 // ---------------------------------------------------------------- dispatch
 void accumulate_absdiff(const uint8_t* left, const uint8_t* rrev, int W, int D, int min_d, bool subtract,
                         uint16_t* colsum, Isa isa) {
@@ -1013,6 +1063,15 @@ void accumulate_absdiff(const uint8_t* left, const uint8_t* rrev, int W, int D, 
   if (isa != Isa::kScalar) return accumulate_absdiff_sse2(left, rrev, W, D, min_d, subtract, colsum);
 #endif
   accumulate_absdiff_scalar(left, rrev, W, D, min_d, subtract, colsum);
+}
+
+void update_absdiff(const uint8_t* l_add, const uint8_t* rrev_add, const uint8_t* l_sub, const uint8_t* rrev_sub, int W,
+                    int D, int min_d, uint16_t* colsum, Isa isa) {
+#if defined(KESTREL_STEREO_AVX2)
+  if (isa == Isa::kAvx2) return update_absdiff_avx2(l_add, rrev_add, l_sub, rrev_sub, W, D, min_d, colsum);
+#endif
+  accumulate_absdiff(l_add, rrev_add, W, D, min_d, false, colsum, isa);
+  accumulate_absdiff(l_sub, rrev_sub, W, D, min_d, true, colsum, isa);
 }
 
 void accumulate_sqdiff(const uint8_t* left, const uint8_t* rrev, int W, int D, int min_d, bool subtract,
@@ -1024,6 +1083,9 @@ void accumulate_sqdiff(const uint8_t* left, const uint8_t* rrev, int W, int D, i
 }
 
 void box_filter_row(const uint16_t* colsum, int W, int D, int r, uint16_t* out, Isa isa) {
+#if defined(KESTREL_STEREO_AVX2)
+  if (isa == Isa::kAvx2) return box_filter_row_avx2(colsum, W, D, r, out);
+#endif
 #if defined(KESTREL_STEREO_SSE2)
   if (isa != Isa::kScalar)
     return box_filter_row_sse2<uint16_t, 8>(

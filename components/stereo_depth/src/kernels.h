@@ -23,6 +23,10 @@ std::string isa_name(Isa isa);
 /// colsum[x*D+k] (+|-)= |left[x] - right[x - min_d - k]| for x in [0, W).
 void accumulate_absdiff(const uint8_t* left, const uint8_t* rrev, int W, int D, int min_d, bool subtract,
                         uint16_t* colsum, Isa isa);
+/// One sliding-window step: colsum[x*D+k] += |l_add[x] - r_add(x-min_d-k)| - |l_sub[x] - r_sub(x-min_d-k)|
+/// (16-bit wrap-around, same result as an add and a subtract pass).
+void update_absdiff(const uint8_t* l_add, const uint8_t* rrev_add, const uint8_t* l_sub, const uint8_t* rrev_sub, int W,
+                    int D, int min_d, uint16_t* colsum, Isa isa);
 /// Same with squared differences into 32-bit sums.
 void accumulate_sqdiff(const uint8_t* left, const uint8_t* rrev, int W, int D, int min_d, bool subtract,
                        int32_t* colsum, Isa isa);
