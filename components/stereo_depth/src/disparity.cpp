@@ -144,6 +144,11 @@ detail::SelectParams select_params(const DisparityOptions& o, int W, int margin)
   p.subpixel = o.subpixel;
   p.lr_check = o.lr_check;
   p.lr_max_diff = o.lr_max_diff;
+  if (o.method == MatchMethod::kBmSad) {
+    p.max_cost = o.block_size * o.block_size * (o.prefilter ? 2 * o.prefilter_cap : 255);
+  } else if (o.method == MatchMethod::kSgm) {
+    p.max_cost = o.sgm_paths * 255;  // sum of 8-bit path costs
+  }
   return p;
 }
 
@@ -466,6 +471,7 @@ std::string DisparityMatcher::simd_path() const {
   if (options_.method == MatchMethod::kBmNcc) return "scalar";  // NCC kernels are scalar (float)
   if (options_.method == MatchMethod::kSgm && options_.sgm_cost == SgmCost::kCensus) return detail::isa_name(isa);
   if (options_.method == MatchMethod::kSgm) return isa == Isa::kAvx2 ? "avx2(path)+sse2(cost)" : "sse2";
+  if (options_.method == MatchMethod::kBmSad && isa == Isa::kAvx2) return "avx2";
   return "sse2";
 }
 

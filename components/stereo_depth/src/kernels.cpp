@@ -756,19 +756,20 @@ KESTREL_AVX2 inline void widen_add(const __m256i v, uint16_t* sum, bool init) {
   _mm256_storeu_si256(s1, init ? w1 : _mm256_add_epi16(_mm256_loadu_si256(s1), w1));
 }
 
-// Winner-take-all of one pixel on the fused sums (< 0x8000, so signed 16-bit compares are exact)
-// without a uniqueness test: same decisions as select_pixel_scalar. `rcost` starts at 0x7FFF.
-template <int NV>
-KESTREL_AVX2 inline void select_pixel_fused(const uint16_t* s, int x, int kmax, const SelectParams& p,
+// Winner-take-all of one pixel on NW x 16 costs that stay below 0x8000 (so signed 16-bit
+// compares are exact and 0x7FFF marks excluded candidates): same decisions as
+// select_pixel_scalar. `rcost` starts at 0x7FFF. Needs best * (100 + uniqueness) / 100 < 0x7FFF.
+template <int NW>
+KESTREL_AVX2 inline void select_pixel_small(const uint16_t* s, int x, int kmax, const SelectParams& p,
                                             int16_t* rcost, int16_t* rdisp, float* out, int16_t* best_out) {
-  constexpr int NW = 2 * NV;
   const __m256i iota = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   const __m256i excluded = _mm256_set1_epi16(0x7FFF);
   __m256i v[NW];
   for (int w = 0; w < NW; ++w) v[w] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + 16 * w));
-  if (kmax < 32 * NV - 1) {  // candidates beyond kmax (left of the image, or padding lanes) never win
+  if (kmax < 16 * NW - 1) {  // candidates beyond kmax (left of the image, or padding lanes) never win
     for (int w = 0; w < NW; ++w) {
-      const __m256i bad = _mm256_cmpgt_epi16(iota, _mm256_set1_epi16(static_cast<short>(std::clamp(kmax - 16 * w, -1, 15))));
+      const __m256i bad =
+          _mm256_cmpgt_epi16(iota, _mm256_set1_epi16(static_cast<short>(std::clamp(kmax - 16 * w, -1, 15))));
       v[w] = _mm256_blendv_epi8(v[w], excluded, bad);
     }
   }
@@ -797,6 +798,17 @@ KESTREL_AVX2 inline void select_pixel_fused(const uint16_t* s, int x, int kmax, 
       const __m256i nk = _mm256_add_epi16(_mm256_set1_epi16(static_cast<short>(p.min_d + 16 * w)), iota);
       _mm256_storeu_si256(prd, _mm256_blendv_epi8(_mm256_loadu_si256(prd), nk, gt));
     }
+  }
+  if (p.uniqueness > 0) {
+    const __m256i vthr = _mm256_set1_epi16(static_cast<short>(u16_threshold(best, p.uniqueness)));
+    const __m256i lo = _mm256_set1_epi16(static_cast<short>(bk - 1)), hi = _mm256_set1_epi16(static_cast<short>(bk + 1));
+    __m256i any = _mm256_setzero_si256();
+    for (int w = 0; w < NW; ++w) {
+      const __m256i k = _mm256_add_epi16(iota, _mm256_set1_epi16(static_cast<short>(16 * w)));
+      const __m256i near = _mm256_andnot_si256(_mm256_cmpgt_epi16(lo, k), _mm256_andnot_si256(_mm256_cmpgt_epi16(k, hi), _mm256_set1_epi16(-1)));
+      any = _mm256_or_si256(any, _mm256_andnot_si256(_mm256_or_si256(near, _mm256_cmpgt_epi16(v[w], vthr)), _mm256_set1_epi16(-1)));
+    }
+    if (!_mm256_testz_si256(any, any)) return;
   }
   best_out[x] = static_cast<int16_t>(p.min_d + bk);
   out[x] = static_cast<float>(p.min_d + bk) + refine(s, bk, kmax, p.subpixel);
@@ -946,7 +958,7 @@ KESTREL_AVX2 void sgm_fused_band(const SgmFusedCost& cost_src, int W, int D, int
     float* out = disp + disp_step * static_cast<size_t>(y);
     if (emit) {
       prepare_select(sp, &scratch->rcost16, scratch, out);
-      if (sp.uniqueness <= 0) std::fill(scratch->rcost16.begin(), scratch->rcost16.end(), 0x7FFF);
+      std::fill(scratch->rcost16.begin(), scratch->rcost16.end(), 0x7FFF);
     }
     int16_t* rcost = reinterpret_cast<int16_t*>(scratch->rcost16.data());
     for (int j = 0; j < NV; ++j) h[j] = _mm256_setzero_si256();
@@ -962,11 +974,7 @@ KESTREL_AVX2 void sgm_fused_band(const SgmFusedCost& cost_src, int W, int D, int
       if (!emit || x < sp.x_begin || x >= sp.x_end) continue;
       const int kmax = std::min(sp.D - 1, x - sp.margin - sp.min_d);
       if (kmax < 0) continue;
-      if (sp.uniqueness > 0) {
-        select_pixel_avx2(s, x, kmax, sp, scratch->rcost16.data(), scratch->rdisp.data(), out, scratch->best.data());
-      } else {
-        select_pixel_fused<NV>(s, x, kmax, sp, rcost, scratch->rdisp.data(), out, scratch->best.data());
-      }
+      select_pixel_small<2 * NV>(s, x, kmax, sp, rcost, scratch->rdisp.data(), out, scratch->best.data());
     }
     if (emit) finish_lr<uint16_t>(sp, scratch->rdisp.data(), scratch->best.data(), out);
   }
@@ -1109,13 +1117,37 @@ void select_row(const uint16_t* cost, const SelectParams& p, float* out, SelectS
 #if defined(KESTREL_STEREO_SSE2)
   if (isa != Isa::kScalar) {
     prepare_select(p, &s->rcost16, s, out);
+#if defined(KESTREL_STEREO_AVX2)
+    // Costs (and the uniqueness threshold) below 0x7FFF: signed-lane selection, 16 x 16 lanes at most.
+    const int nw = p.D / 16;
+    const bool small = isa == Isa::kAvx2 && nw <= 16 &&
+                       static_cast<int64_t>(p.max_cost) * (100 + p.uniqueness) / 100 < 0x7FFF;
+    int16_t* rcost_small = reinterpret_cast<int16_t*>(s->rcost16.data());
+    if (small) std::fill(s->rcost16.begin(), s->rcost16.end(), 0x7FFF);
+    auto select_small = [&](const uint16_t* c, int x, int kmax, int16_t* rc) {
+      switch (nw) {
+#define KESTREL_SELECT_CASE(n) \
+  case n: return select_pixel_small<n>(c, x, kmax, p, rc, s->rdisp.data(), out, s->best.data());
+        KESTREL_SELECT_CASE(1) KESTREL_SELECT_CASE(2) KESTREL_SELECT_CASE(3) KESTREL_SELECT_CASE(4)
+        KESTREL_SELECT_CASE(5) KESTREL_SELECT_CASE(6) KESTREL_SELECT_CASE(7) KESTREL_SELECT_CASE(8)
+        KESTREL_SELECT_CASE(9) KESTREL_SELECT_CASE(10) KESTREL_SELECT_CASE(11) KESTREL_SELECT_CASE(12)
+        KESTREL_SELECT_CASE(13) KESTREL_SELECT_CASE(14) KESTREL_SELECT_CASE(15) KESTREL_SELECT_CASE(16)
+#undef KESTREL_SELECT_CASE
+        default: return;
+      }
+    };
+#endif
     for (int x = p.x_begin; x < p.x_end; ++x) {
       const int kmax = std::min(p.D - 1, x - p.margin - p.min_d);
       if (kmax < 0) continue;
       const uint16_t* c = cost + static_cast<size_t>(x) * p.D;
 #if defined(KESTREL_STEREO_AVX2)
       if (isa == Isa::kAvx2) {
-        select_pixel_avx2(c, x, kmax, p, s->rcost16.data(), s->rdisp.data(), out, s->best.data());
+        if (small) {
+          select_small(c, x, kmax, rcost_small);
+        } else {
+          select_pixel_avx2(c, x, kmax, p, s->rcost16.data(), s->rdisp.data(), out, s->best.data());
+        }
         continue;
       }
 #endif

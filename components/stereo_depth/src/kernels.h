@@ -43,6 +43,8 @@ struct SelectParams {
   bool subpixel = true;
   bool lr_check = true;
   int lr_max_diff = 1;
+  /// Upper bound of any cost in the row (16-bit rows): lets the AVX2 selection use signed lanes.
+  int max_cost = 65535;
 };
 /// Writes out[x] for x in [0, W) (NaN outside [x_begin, x_end) and for rejected pixels).
 /// `scratch` is reused between calls.
