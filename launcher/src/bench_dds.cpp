@@ -6,6 +6,7 @@
 // --repeat N every number is the median over N rounds and each ratio the median of the
 // per-round ratios.
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -126,6 +127,28 @@ DdsperfResult run_ddsperf(bool latency, size_t size, int domain, double duration
   }
   if (!r.available) r.note = "could not parse ddsperf output";
   return r;
+}
+
+// CPU time of this whole process (every thread, Cyclone's included), seconds.
+double process_cpu_s() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec) * 1e-6;
+}
+
+// A pong peer's last line: how many pings it echoed and the process CPU time per echo, the
+// load-insensitive view of what one round trip costs on that side.
+void print_pong_report(uint64_t echoed, double cpu_start_s) {
+  const double cpu = process_cpu_s() - cpu_start_s;
+  std::printf("{\"echoed\": %llu, \"cpu_us_per_echo\": %.3f}\n", static_cast<unsigned long long>(echoed),
+              echoed ? cpu * 1e6 / static_cast<double>(echoed) : 0.0);
+  std::fflush(stdout);
+}
+
+double pong_cpu_us(const std::string& peer_output) {
+  const auto j = nlohmann::json::parse(peer_output, nullptr, false);
+  return !j.is_discarded() && j.contains("cpu_us_per_echo") ? j["cpu_us_per_echo"].get<double>() : 0.0;
 }
 
 struct Peer {
@@ -355,22 +378,33 @@ int run_peer(const std::vector<std::string>& argv) {
   args.reject_unknown();
   rt::Context ctx(o);
   rt::Strand strand("peer", ctx.participant());
+  const double cpu_start = process_cpu_s();
   if (role == "pong") {
-    rt::Publisher<Ping> pub(ctx, "rt/bench/pong", rt::Qos::state());
-    rt::Subscription<Ping> sub(ctx, "rt/bench/ping", rt::Qos::state(), &strand,
-                               [&](const rt::MessagePtr<Ping>& m) { pub.publish(m); });
-    std::this_thread::sleep_for(std::chrono::duration<double>(duration + 2));
+    std::atomic<uint64_t> echoed{0};
+    {
+      rt::Publisher<Ping> pub(ctx, "rt/bench/pong", rt::Qos::state());
+      rt::Subscription<Ping> sub(ctx, "rt/bench/ping", rt::Qos::state(), &strand, [&](const rt::MessagePtr<Ping>& m) {
+        pub.publish(m);
+        ++echoed;
+      });
+      std::this_thread::sleep_for(std::chrono::duration<double>(duration + 2));
+    }
+    print_pong_report(echoed.load(), cpu_start);
     return 0;
   }
   if (role == "raw-pong") {
-    RawPingPong ep(ctx, "rt/bench/raw_ping", "rt/bench/raw_pong");
-    const auto end = Clock::now() + std::chrono::duration<double>(duration + 2);
-    while (Clock::now() < end) {
-      if (!ep.wait(DDS_MSECS(100))) continue;
-      bool valid = false;
-      while (ep.take(&valid))
-        if (valid) dds_write(ep.writer, ep.sample);
+    uint64_t echoed = 0;
+    {
+      RawPingPong ep(ctx, "rt/bench/raw_ping", "rt/bench/raw_pong");
+      const auto end = Clock::now() + std::chrono::duration<double>(duration + 2);
+      while (Clock::now() < end) {
+        if (!ep.wait(DDS_MSECS(100))) continue;
+        bool valid = false;
+        while (ep.take(&valid))
+          if (valid && dds_write(ep.writer, ep.sample) >= 0) ++echoed;
+      }
     }
+    print_pong_report(echoed, cpu_start);
     return 0;
   }
   if (role != "sink") throw cli::UsageError("--role must be pong, raw-pong or sink");
@@ -399,6 +433,7 @@ int run_peer(const std::vector<std::string>& argv) {
 struct Round {
   double k_rtt_local = 0, k_rtt_remote = 0, raw_rtt = 0, dp_rtt = 0, dp_rtt_printed = 0;
   size_t rtt_samples = 0, raw_samples = 0;
+  double k_pong_cpu_us = 0, raw_pong_cpu_us = 0;  // pong process CPU per round trip
   double dp_thr = 0, k_thr = 0, k_thr_unbatched = 0, k_thr_local = 0;
   double dp_stereo = 0, k_stereo = 0, k_stereo_local = 0;
   bool zero_copy = false, ddsperf_ok = true;
@@ -422,8 +457,7 @@ Round run_round(rt::Context& ctx, int domain, double duration, const std::functi
   {
     Peer pong = start_peer("raw-pong", kSmall, duration, domain);
     const auto raw = raw_rtt(ctx, kSmall, duration);
-    kill(pong.pid, SIGTERM);
-    finish_peer(pong, 5);
+    r.raw_pong_cpu_us = pong_cpu_us(finish_peer(pong, 10));
     r.raw_rtt = median(raw);
     r.raw_samples = raw.size();
   }
@@ -431,8 +465,7 @@ Round run_round(rt::Context& ctx, int domain, double duration, const std::functi
   {
     Peer pong = start_peer("pong", kSmall, duration, domain);
     const auto remote = kestrel_rtt(ctx, kSmall, duration, false);
-    kill(pong.pid, SIGTERM);
-    finish_peer(pong, 5);
+    r.k_pong_cpu_us = pong_cpu_us(finish_peer(pong, 10));
     r.k_rtt_remote = median(remote);
     r.rtt_samples = remote.size();
   }
@@ -528,6 +561,8 @@ int run_bench_dds(const std::vector<std::string>& argv) {
   const double k_stereo = med([](const Round& r) { return r.k_stereo; });
   const double k_stereo_local = med([](const Round& r) { return r.k_stereo_local; });
   const double dp_stereo = med([](const Round& r) { return r.dp_stereo; });
+  const double k_pong_cpu = med([](const Round& r) { return r.k_pong_cpu_us; });
+  const double raw_pong_cpu = med([](const Round& r) { return r.raw_pong_cpu_us; });
   const double lat_ratio = med([&](const Round& r) { return ratio(r.k_rtt_remote, r.dp_rtt); });
   const double lat_ratio_raw = med([&](const Round& r) { return ratio(r.k_rtt_remote, r.raw_rtt); });
   const double raw_over_dp = med([&](const Round& r) { return ratio(r.raw_rtt, r.dp_rtt); });
@@ -554,6 +589,8 @@ int run_bench_dds(const std::vector<std::string>& argv) {
                           {"ratio_kestrel_over_ddsperf", lat_ratio},
                           {"ratio_kestrel_over_raw_cyclone", lat_ratio_raw},
                           {"ratio_raw_cyclone_over_ddsperf", raw_over_dp},
+                          {"kestrel_pong_cpu_us_per_rtt", k_pong_cpu},
+                          {"raw_cyclone_pong_cpu_us_per_rtt", raw_pong_cpu},
                           {"samples", rounds.back().rtt_samples}};
   report["throughput_1k"] = {{"kestrel_two_process_per_s", k_thr},
                              {"kestrel_two_process_unbatched_per_s", k_thr_unbatched},
@@ -589,6 +626,7 @@ int run_bench_dds(const std::vector<std::string>& argv) {
               dp_stereo, stereo_ratio);
   std::printf("ddsperf prints half the RTT (%.1f us); shown x2. raw C / ddsperf RTT = %.2f\n",
               med([](const Round& r) { return r.dp_rtt_printed; }), raw_over_dp);
+  std::printf("pong process CPU per round trip: kestrel %.1f us, raw C %.1f us\n", k_pong_cpu, raw_pong_cpu);
   std::printf("one-process stereo frames delivered without copy: %s\n", zero_copy ? "yes" : "NO");
   std::printf("configurations:\n");
   for (const auto& kv : report["configurations"].items())
