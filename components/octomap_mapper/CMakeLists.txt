@@ -27,3 +27,15 @@ if(TARGET kestrel_rt_convert)
     SOURCES src/component/octomap_mapper_component.cpp src/component/map_save_command.cpp
     DEPS kestrel_octomap_mapper kestrel_octomap_mapper_msgs kestrel_rt_convert)
 endif()
+
+# Closed-loop scoring in the simulator (`kestrel map eval`): needs stereo_sim and stereo_depth,
+# which are configured after this folder, so test the component list rather than the targets.
+if(EXISTS ${CMAKE_SOURCE_DIR}/components/stereo_sim/CMakeLists.txt AND
+   EXISTS ${CMAKE_SOURCE_DIR}/components/stereo_depth/CMakeLists.txt AND
+   (NOT KESTREL_COMPONENTS OR ("stereo_sim" IN_LIST KESTREL_COMPONENTS AND "stereo_depth" IN_LIST KESTREL_COMPONENTS)))
+  kestrel_library(kestrel_octomap_mapper_sim SOURCES src/sim_map_evaluation.cpp
+                  DEPS kestrel_octomap_mapper kestrel_stereo_sim kestrel_stereo_depth)
+  kestrel_plugin(kestrel_octomap_mapper_sim_cli SOURCES src/cli/map_eval_command.cpp
+                 DEPS kestrel_octomap_mapper_sim nlohmann_json::nlohmann_json)
+  kestrel_test(octomap_mapper_sim_test SOURCES test/sim_map_evaluation_test.cpp DEPS kestrel_octomap_mapper_sim)
+endif()
