@@ -47,4 +47,26 @@ if(KESTREL_BUILD_TESTS)
             sh ${CMAKE_CURRENT_SOURCE_DIR}/test/browser/run_browser_test.sh
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
   set_tests_properties(ground_browser PROPERTIES LABELS browser SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+  # The same page against a live mission (tests/integration/launch/ground_mission.yaml): needs the
+  # live mode and every pipeline component (configured after this folder, hence the list test).
+  set(ground_mission_parts stereo_sim stereo_depth features stereo_odometry octomap_mapper dstar_planner)
+  set(ground_mission_ok TRUE)
+  foreach(part ${ground_mission_parts})
+    if(KESTREL_COMPONENTS AND NOT part IN_LIST KESTREL_COMPONENTS)
+      set(ground_mission_ok FALSE)
+    endif()
+  endforeach()
+  if(TARGET kestrel_ground_live AND ground_mission_ok)
+    kestrel_allocate_test_domain(ground_mission_domain)
+    add_test(NAME ground_browser_mission
+      COMMAND ${CMAKE_COMMAND} -E env KESTREL_BIN=$<TARGET_FILE:kestrel>
+              ARTIFACT_DIR=${CMAKE_BINARY_DIR}/test-artifacts/ground
+              MISSION_LAUNCH=${CMAKE_SOURCE_DIR}/tests/integration/launch/ground_mission.yaml
+              KESTREL_DOMAIN_ID=${ground_mission_domain}
+              CYCLONEDDS_URI=file://${CMAKE_SOURCE_DIR}/config/cyclonedds/loopback.xml
+              sh ${CMAKE_CURRENT_SOURCE_DIR}/test/browser/run_browser_test.sh ground_mission.mjs
+      WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+    set_tests_properties(ground_browser_mission PROPERTIES LABELS browser SKIP_RETURN_CODE 77 TIMEOUT 400)
+  endif()
 endif()

@@ -1,6 +1,6 @@
-// `kestrel ground` live mode against DDS publishers in this process: odometry, paths and a map
-// snapshot reach the server (checked over HTTP /api/state and WebSocket), and a goal sent by a
-// browser appears on /goal_pose.
+// `kestrel ground` live mode against DDS publishers in this process: odometry, paths, planner
+// status and a map snapshot reach the server (checked over HTTP /api/state and WebSocket), and a
+// goal sent by a browser appears on /goal_pose.
 #include <gtest/gtest.h>
 #include <signal.h>
 
@@ -12,6 +12,7 @@
 #include "../../components/ground_station/test/ws_test_client.h"
 #include "kestrel/octomap_mapper/octree_delta.h"
 #include "kestrel/rt/context.h"
+#include "kestrel/rt/msgs.h"
 #include "kestrel/rt/node.h"
 #include "kestrel/rt/publisher.h"
 #include "kestrel/rt/subscription.h"
@@ -54,6 +55,8 @@ TEST(GroundLive, ShowsPosePathAndMapFromDdsAndPublishesBrowserGoals) {
   rt::Publisher<nav_msgs_msg_dds__Odometry_> odom(context, rt::dds_topic_name("/odom"), rt::Qos::state());
   rt::Publisher<nav_msgs_msg_dds__Path_> path(context, rt::dds_topic_name("/planner/path"), rt::Qos::state());
   rt::Publisher<nav_msgs_msg_dds__Path_> path_raw(context, rt::dds_topic_name("/planner/path_raw"), rt::Qos::state());
+  rt::Publisher<kestrel_msg_dds__PlannerStatus_> status(context, rt::dds_topic_name("/planner/status"),
+                                                        rt::Qos::state());
   rt::Publisher<kestrel_msg_dds__OctreeSnapshot_> snapshot(context, rt::dds_topic_name("/map/snapshot"),
                                                            rt::Qos::map());
   octomap::OcTree tree(0.2);
@@ -90,6 +93,15 @@ TEST(GroundLive, ShowsPosePathAndMapFromDdsAndPublishesBrowserGoals) {
         auto r = rt::make_message<nav_msgs_msg_dds__Path_>();
         fill_path(*r, {{0, 0, 2}, {2, 0, 2}});
         path_raw.publish(r);
+        auto st = rt::make_message<kestrel_msg_dds__PlannerStatus_>();
+        st->status = kestrel_msg_PlannerStatus_Constants_PATH_VALID;
+        rt::set_string(st->detail, "test plan");
+        st->goal.x = 2;
+        st->goal.y = -0.5;
+        st->goal.z = 2;
+        st->length_m = 2;
+        st->replans = 3;
+        status.publish(st);
         std::this_thread::sleep_for(std::chrono::milliseconds(100));
         state = json::parse(ground::test_util::http_get(static_cast<uint16_t>(port), "/api/state").second, nullptr,
                             false);
@@ -107,6 +119,13 @@ TEST(GroundLive, ShowsPosePathAndMapFromDdsAndPublishesBrowserGoals) {
   auto pose = browser.wait_json("pose");
   ASSERT_TRUE(pose) << "no pose frame";
   EXPECT_NEAR((*pose)["p"][2].get<double>(), 2.0, 1e-9);
+  // The planner's own goal comes back with its status: what a browser checks a goal against.
+  auto planner = browser.wait_json("planner");
+  ASSERT_TRUE(planner) << "no planner status";
+  EXPECT_EQ((*planner)["status"]["state"], "path_valid") << planner->dump();
+  EXPECT_EQ((*planner)["status"]["detail"], "test plan");
+  EXPECT_EQ((*planner)["status"]["replans"], 3);
+  EXPECT_EQ((*planner)["status"]["goal"], json::array({2.0, -0.5, 2.0})) << planner->dump();
   browser.send(R"({"type":"set_goal","x":4.5,"y":-1.25,"z":2})");
   ASSERT_TRUE(eventually(
       [&] {

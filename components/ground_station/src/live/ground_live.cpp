@@ -146,7 +146,10 @@ class LiveBinding {
                                     {"cost", m.cost},
                                     {"replans", m.replans},
                                     {"plan_ms", m.plan_ms},
-                                    {"map_sequence", m.map_sequence}});
+                                    {"map_sequence", m.map_sequence},
+                                    // The goal the planner is working on (after any snap to free
+                                    // space): lets the page confirm a clicked goal arrived.
+                                    {"goal", nlohmann::json::array({m.goal.x, m.goal.y, m.goal.z})}});
   }
   void on_stats(const kestrel_msg_dds__ComponentStats_& m) {
     const std::string name = m.component ? m.component : "?";
