@@ -1,12 +1,18 @@
 #include "kestrel/graph_slam/vocabulary.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
+#include <string>
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
+#endif
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define KESTREL_VOCAB_X86 1
 #endif
 
 namespace kestrel::graph_slam {
@@ -43,7 +49,119 @@ int hamming_distance(const uint8_t* a, const uint8_t* b, int n) {
   return d;
 }
 
+namespace {
+
+void squared_l2_scalar(const float* q, const float* words, size_t count, int cols, float* out) {
+  for (size_t r = 0; r < count; ++r) {
+    const float* w = words + r * cols;
+    float sum = 0.f;
+    for (int i = 0; i < cols; ++i) {
+      const float d = q[i] - w[i];
+      sum += d * d;
+    }
+    out[r] = sum;
+  }
+}
+
+#if defined(__SSE2__)
+void squared_l2_sse2(const float* q, const float* words, size_t count, int cols, float* out) {
+  for (size_t r = 0; r < count; ++r) {
+    const float* w = words + r * cols;
+    __m128 acc0 = _mm_setzero_ps(), acc1 = _mm_setzero_ps();
+    int i = 0;
+    for (; i + 8 <= cols; i += 8) {
+      const __m128 d0 = _mm_sub_ps(_mm_loadu_ps(q + i), _mm_loadu_ps(w + i));
+      const __m128 d1 = _mm_sub_ps(_mm_loadu_ps(q + i + 4), _mm_loadu_ps(w + i + 4));
+      acc0 = _mm_add_ps(acc0, _mm_mul_ps(d0, d0));
+      acc1 = _mm_add_ps(acc1, _mm_mul_ps(d1, d1));
+    }
+    alignas(16) float lanes[4];
+    _mm_store_ps(lanes, _mm_add_ps(acc0, acc1));
+    float sum = (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+    for (; i < cols; ++i) {
+      const float d = q[i] - w[i];
+      sum += d * d;
+    }
+    out[r] = sum;
+  }
+}
+#endif
+
+#if defined(KESTREL_VOCAB_X86)
+// Four word rows per pass share every query load; the four sums are reduced together.
+__attribute__((target("avx2,fma"))) void squared_l2_avx2(const float* q, const float* words, size_t count, int cols,
+                                                         float* out) {
+  const int vec_end = cols & ~7;
+  size_t r = 0;
+  for (; r + 4 <= count; r += 4) {
+    const float* w0 = words + r * cols;
+    const float* w1 = w0 + cols;
+    const float* w2 = w1 + cols;
+    const float* w3 = w2 + cols;
+    __m256 a0 = _mm256_setzero_ps(), a1 = _mm256_setzero_ps(), a2 = _mm256_setzero_ps(), a3 = _mm256_setzero_ps();
+    for (int i = 0; i < vec_end; i += 8) {
+      const __m256 qv = _mm256_loadu_ps(q + i);
+      const __m256 d0 = _mm256_sub_ps(qv, _mm256_loadu_ps(w0 + i));
+      const __m256 d1 = _mm256_sub_ps(qv, _mm256_loadu_ps(w1 + i));
+      const __m256 d2 = _mm256_sub_ps(qv, _mm256_loadu_ps(w2 + i));
+      const __m256 d3 = _mm256_sub_ps(qv, _mm256_loadu_ps(w3 + i));
+      a0 = _mm256_fmadd_ps(d0, d0, a0);
+      a1 = _mm256_fmadd_ps(d1, d1, a1);
+      a2 = _mm256_fmadd_ps(d2, d2, a2);
+      a3 = _mm256_fmadd_ps(d3, d3, a3);
+    }
+    // hadd pairs: (a0,a1) and (a2,a3), then fold the 128-bit halves: lane k = sum of row k.
+    const __m256 h01 = _mm256_hadd_ps(a0, a1), h23 = _mm256_hadd_ps(a2, a3);
+    const __m256 h = _mm256_hadd_ps(h01, h23);
+    __m128 sums = _mm_add_ps(_mm256_castps256_ps128(h), _mm256_extractf128_ps(h, 1));
+    alignas(16) float lanes[4];
+    _mm_store_ps(lanes, sums);
+    for (int i = vec_end; i < cols; ++i) {
+      const float d0 = q[i] - w0[i], d1 = q[i] - w1[i], d2 = q[i] - w2[i], d3 = q[i] - w3[i];
+      lanes[0] += d0 * d0;
+      lanes[1] += d1 * d1;
+      lanes[2] += d2 * d2;
+      lanes[3] += d3 * d3;
+    }
+    out[r] = lanes[0];
+    out[r + 1] = lanes[1];
+    out[r + 2] = lanes[2];
+    out[r + 3] = lanes[3];
+  }
+  if (r < count) {
+#if defined(__SSE2__)
+    squared_l2_sse2(q, words + r * cols, count - r, cols, out + r);
+#else
+    squared_l2_scalar(q, words + r * cols, count - r, cols, out + r);
+#endif
+  }
+}
+
+bool cpu_has_avx2_fma() {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+}
+#endif
+
+using SquaredL2Kernel = void (*)(const float*, const float*, size_t, int, float*);
+
+SquaredL2Kernel kernel_for(const std::string& path) {
+  if (path == "scalar") return squared_l2_scalar;
+#if defined(__SSE2__)
+  if (path == "sse2") return squared_l2_sse2;
+#endif
+#if defined(KESTREL_VOCAB_X86)
+  if (path == "avx2" && cpu_has_avx2_fma()) return squared_l2_avx2;
+#endif
+  throw std::invalid_argument("squared L2 kernel '" + path + "' is not available on this CPU/build");
+}
+
+}  // namespace
+
 const char* IncrementalVocabulary::simd_path() {
+#if defined(KESTREL_VOCAB_X86)
+  if (cpu_has_avx2_fma()) return "avx2";
+#endif
 #if defined(__SSE2__)
   return "sse2";
 #else
@@ -51,9 +169,16 @@ const char* IncrementalVocabulary::simd_path() {
 #endif
 }
 
+void squared_l2_to_rows(const float* query, const float* words, size_t count, int cols, float* out,
+                        const char* path) {
+  static const SquaredL2Kernel best = kernel_for(IncrementalVocabulary::simd_path());
+  (path ? kernel_for(path) : best)(query, words, count, cols, out);
+}
+
 IncrementalVocabulary::IncrementalVocabulary(VocabularyOptions options) : options_(options) {
   if (!(options_.nndr_ratio > 0 && options_.nndr_ratio <= 1))
     throw std::invalid_argument("vocabulary nndr_ratio must be in (0, 1]");
+  if (!options_.kernel.empty()) kernel_for(options_.kernel);  // unknown / unsupported: fail now, not mid-flight
 }
 IncrementalVocabulary::~IncrementalVocabulary() = default;
 IncrementalVocabulary::IncrementalVocabulary(IncrementalVocabulary&&) noexcept = default;
@@ -120,13 +245,50 @@ void IncrementalVocabulary::nearest_two(const cv::Mat& queries, std::vector<int>
         offer(q, id, d);
       }
   }
-  for (int q = 0; q < n; ++q)
-    for (size_t w = indexed_; w < count_; ++w) {
-      const int row = static_cast<int>(w);
-      const double d = binary_ ? hamming_distance(queries.ptr<uint8_t>(q), storage_.ptr<uint8_t>(row), cols_)
-                               : l2_distance(queries.ptr<float>(q), storage_.ptr<float>(row), cols_);
-      offer(q, row, d);
+  // Exact scan of the words not in the index (all of them in exact mode).
+  const size_t begin = index_ ? indexed_ : 0;
+  if (binary_) {
+    for (int q = 0; q < n; ++q)
+      for (size_t w = begin; w < count_; ++w) {
+        const int row = static_cast<int>(w);
+        offer(q, row, hamming_distance(queries.ptr<uint8_t>(q), storage_.ptr<uint8_t>(row), cols_));
+      }
+    return;
+  }
+  // Blocks of words small enough to stay in L2 while every query passes over them, so each word
+  // is read from memory once per signature instead of once per query. Top two kept squared.
+  constexpr size_t kBlock = 512;
+  const char* forced = options_.kernel.empty() ? nullptr : options_.kernel.c_str();
+  std::vector<float> dist(kBlock);
+  std::vector<float> s1(n, std::numeric_limits<float>::infinity()), s2(n, std::numeric_limits<float>::infinity());
+  std::vector<int> id1(n, -1), id2(n, -1);
+  for (size_t b = begin; b < count_; b += kBlock) {
+    const size_t m = std::min(kBlock, count_ - b);
+    const float* block = storage_.ptr<float>(static_cast<int>(b));
+    for (int q = 0; q < n; ++q) {
+      squared_l2_to_rows(queries.ptr<float>(q), block, m, cols_, dist.data(), forced);
+      float b1 = s1[q], b2 = s2[q];
+      for (size_t k = 0; k < m; ++k) {
+        const float d = dist[k];
+        if (d >= b2) continue;
+        if (d < b1) {
+          b2 = b1;
+          id2[q] = id1[q];
+          b1 = d;
+          id1[q] = static_cast<int>(b + k);
+        } else {
+          b2 = d;
+          id2[q] = static_cast<int>(b + k);
+        }
+      }
+      s1[q] = b1;
+      s2[q] = b2;
     }
+  }
+  for (int q = 0; q < n; ++q) {
+    if (id1[q] >= 0) offer(q, id1[q], std::sqrt(static_cast<double>(s1[q])));
+    if (id2[q] >= 0) offer(q, id2[q], std::sqrt(static_cast<double>(s2[q])));
+  }
 }
 
 std::vector<int> IncrementalVocabulary::quantize(const cv::Mat& descriptors, bool add_new_words) {
@@ -162,8 +324,11 @@ std::vector<int> IncrementalVocabulary::quantize(const cv::Mat& descriptors, boo
       desc.row(r).copyTo(storage_.row(static_cast<int>(count_)));
       out[r] = static_cast<int>(count_++);
     }
-    const size_t tail = count_ - indexed_;
-    if (tail >= options_.min_rebuild_tail && tail > options_.rebuild_fraction * indexed_) rebuild_index();
+    if (count_ > options_.exact_search_max_words) {
+      const size_t tail = count_ - indexed_;
+      if (!index_ || (tail >= options_.min_rebuild_tail && tail > options_.rebuild_fraction * indexed_))
+        rebuild_index();
+    }
   }
   return out;
 }
@@ -179,7 +344,7 @@ void IncrementalVocabulary::set_words(const cv::Mat& words) {
   ensure_capacity(words.rows);
   words.copyTo(storage_.rowRange(0, words.rows));
   count_ = words.rows;
-  rebuild_index();
+  if (count_ > options_.exact_search_max_words) rebuild_index();
 }
 
 }  // namespace kestrel::graph_slam

@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
+#include <string>
 
 #include "kestrel/graph_slam/loop_closure.h"
 #include "kestrel/graph_slam/vocabulary.h"
@@ -76,10 +78,11 @@ TEST(InvertedIndex, CosineOfTfIdf) {
   EXPECT_DOUBLE_EQ(limited[2], 0.0);
 }
 
-TEST(Vocabulary, RequantisingSeenDescriptorsCreatesNoWords) {
+// Runs with the exact search (default) and with the FLANN index from the first words.
+void check_requantisation(const VocabularyOptions& options, bool expect_flann) {
   std::mt19937 rng(2);
   std::normal_distribution<float> g(0, 1);
-  IncrementalVocabulary vocab;
+  IncrementalVocabulary vocab(options);
   std::vector<cv::Mat> images;
   std::vector<std::vector<int>> assigned;
   for (int i = 0; i < 12; ++i) {
@@ -93,7 +96,13 @@ TEST(Vocabulary, RequantisingSeenDescriptorsCreatesNoWords) {
   }
   const size_t words = vocab.size();
   EXPECT_GE(words, 2390u);  // random descriptors: (almost) every one founds a word
-  EXPECT_GT(vocab.rebuilds(), 0u);  // FLANN index path exercised
+  if (expect_flann) {
+    EXPECT_GT(vocab.rebuilds(), 0u);  // FLANN index path exercised
+    EXPECT_FALSE(vocab.exact());
+  } else {
+    EXPECT_EQ(vocab.rebuilds(), 0u);
+    EXPECT_TRUE(vocab.exact());
+  }
   // Noisy re-observations map back onto the words they came from.
   int same = 0;
   for (int i = 0; i < 12; ++i) {
@@ -108,6 +117,60 @@ TEST(Vocabulary, RequantisingSeenDescriptorsCreatesNoWords) {
   EXPECT_EQ(vocab.size(), words);
   EXPECT_GT(same, 2400 * 95 / 100);
   EXPECT_THROW(vocab.quantize(cv::Mat(3, 32, CV_8U, cv::Scalar(1)), true), std::invalid_argument);
+}
+
+TEST(Vocabulary, RequantisingSeenDescriptorsCreatesNoWordsExactSearch) { check_requantisation({}, false); }
+
+TEST(Vocabulary, RequantisingSeenDescriptorsCreatesNoWordsFlannIndex) {
+  VocabularyOptions o;
+  o.exact_search_max_words = 0;
+  check_requantisation(o, true);
+}
+
+TEST(Vocabulary, SwitchesToTheIndexPastTheExactLimit) {
+  std::mt19937 rng(5);
+  std::normal_distribution<float> g(0, 1);
+  VocabularyOptions o;
+  o.exact_search_max_words = 500;
+  IncrementalVocabulary vocab(o);
+  cv::Mat d(300, 64, CV_32F);
+  for (int round = 0; round < 2; ++round) {
+    for (int r = 0; r < d.rows; ++r)
+      for (int c = 0; c < 64; ++c) d.at<float>(r, c) = g(rng);
+    vocab.quantize(d, true);
+    EXPECT_EQ(vocab.exact(), round == 0) << "round " << round << ", " << vocab.size() << " words";
+  }
+  const auto ids = vocab.quantize(d, false);  // the last image's own words, now through the index
+  int same = 0;
+  for (int r = 0; r < d.rows; ++r) same += ids[r] == static_cast<int>(vocab.size()) - d.rows + r;
+  EXPECT_GT(same, 290);
+}
+
+// The exact search must return the true nearest word: every query equals one stored word plus
+// tiny noise, and the nearest by the scalar definition is what quantize() reports.
+TEST(Vocabulary, ExactSearchFindsTheTrueNearestWord) {
+  std::mt19937 rng(9);
+  std::normal_distribution<float> g(0, 1);
+  IncrementalVocabulary vocab;
+  cv::Mat words(3000, 64, CV_32F);
+  for (int r = 0; r < words.rows; ++r)
+    for (int c = 0; c < 64; ++c) words.at<float>(r, c) = g(rng);
+  vocab.set_words(words);
+  ASSERT_TRUE(vocab.exact());
+  cv::Mat q(200, 64, CV_32F);
+  std::vector<int> truth(q.rows);
+  for (int r = 0; r < q.rows; ++r) {
+    const int src = static_cast<int>(rng() % words.rows);
+    for (int c = 0; c < 64; ++c) q.at<float>(r, c) = words.at<float>(src, c) + 0.05f * g(rng);
+    double best = 1e30;
+    for (int w = 0; w < words.rows; ++w) {
+      double s = 0;
+      for (int c = 0; c < 64; ++c) s += std::pow(q.at<float>(r, c) - words.at<float>(w, c), 2);
+      if (s < best) best = s, truth[r] = w;
+    }
+  }
+  const auto ids = vocab.quantize(q, false);
+  for (int r = 0; r < q.rows; ++r) EXPECT_EQ(ids[r], truth[r]) << "query " << r;
 }
 
 TEST(Vocabulary, BinaryDescriptorsUseHamming) {
@@ -134,5 +197,34 @@ TEST(Vocabulary, SimdKernelMatchesScalarDefinition) {
   }
   EXPECT_NEAR(l2_distance(a.data(), b.data(), 67), std::sqrt(ref), 1e-4);
   const std::string path = IncrementalVocabulary::simd_path();
-  EXPECT_TRUE(path == "sse2" || path == "scalar");
+  EXPECT_TRUE(path == "avx2" || path == "sse2" || path == "scalar");
+}
+
+// Every kernel this CPU runs against the double-precision definition, for widths that exercise
+// the 8-float vector body, the scalar tail and row counts that are not multiples of 4.
+TEST(Vocabulary, SquaredL2KernelsMatchTheDefinition) {
+  std::mt19937 rng(4);
+  std::normal_distribution<float> g(0, 1);
+  std::vector<std::string> paths = {"scalar"};
+  const std::string best = IncrementalVocabulary::simd_path();
+  if (best != "scalar") paths.push_back("sse2");
+  if (best == "avx2") paths.push_back("avx2");
+  for (int cols : {1, 7, 8, 33, 64, 128}) {
+    const size_t rows = 11;
+    std::vector<float> q(cols), w(rows * cols), out(rows);
+    for (auto& v : q) v = g(rng);
+    for (auto& v : w) v = g(rng);
+    for (const auto& path : paths) {
+      squared_l2_to_rows(q.data(), w.data(), rows, cols, out.data(), path.c_str());
+      for (size_t r = 0; r < rows; ++r) {
+        double ref = 0;
+        for (int c = 0; c < cols; ++c) ref += std::pow(double(q[c]) - w[r * cols + c], 2);
+        EXPECT_NEAR(out[r], ref, 1e-4 * (1 + ref)) << path << " cols " << cols << " row " << r;
+      }
+    }
+  }
+  EXPECT_THROW(squared_l2_to_rows(nullptr, nullptr, 0, 0, nullptr, "avx9"), std::invalid_argument);
+  VocabularyOptions o;
+  o.kernel = "neon-on-x86";
+  EXPECT_THROW(IncrementalVocabulary{o}, std::invalid_argument);
 }

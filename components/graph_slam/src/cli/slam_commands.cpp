@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <string>
 #include <nlohmann/json.hpp>
 
 #include "kestrel/common/cli.h"
@@ -89,7 +90,7 @@ double thread_cpu_ms() {
 struct DetectionRun {
   double median_ms = 0;
   double cpu_median_ms = 0;  // thread CPU time of the whole process() call (excludes waiting for a core)
-  size_t loops = 0, rejected = 0;
+  size_t loops = 0, rejected = 0, words = 0;
 };
 
 // Loop detection + verification time per keyframe (signature + filter + PnP), median over the
@@ -109,6 +110,7 @@ DetectionRun detection_run(const SyntheticSequence& seq, const GraphSlamOptions&
   r.median_ms = median(t);
   r.cpu_median_ms = median(cpu);
   for (const auto& e : slam.loop_events()) (e.accepted ? r.loops : r.rejected)++;
+  r.words = slam.vocabulary().size();
   return r;
 }
 
@@ -129,10 +131,14 @@ int run_bench_slam(const std::vector<std::string>& argv) {
   GraphSlamOptions o;
   o.camera = w.camera;
   o.optimize_on_loop = false;  // timed separately: this measures detection + verification
-  const DetectionRun kestrel_run = detection_run(seq, o);
-  GraphSlamOptions linear = o;  // baseline: exhaustive linear word search, never a FLANN index
-  linear.vocabulary.min_rebuild_tail = std::numeric_limits<size_t>::max();
-  const DetectionRun baseline = detection_run(seq, linear);
+  const DetectionRun kestrel_run = detection_run(seq, o);  // default: exact blocked scan, best kernel
+  GraphSlamOptions flann = o;  // baseline: the previous default, FLANN kd-tree index from the start
+  flann.vocabulary.exact_search_max_words = 0;
+  const DetectionRun baseline = detection_run(seq, flann);
+  GraphSlamOptions sse2 = o;  // same exact search with the portable SSE2 kernel (AVX2 contribution)
+  const bool has_sse2 = std::string(IncrementalVocabulary::simd_path()) != "scalar";
+  if (has_sse2) sse2.vocabulary.kernel = "sse2";
+  const DetectionRun sse2_run = has_sse2 ? detection_run(seq, sse2) : kestrel_run;
 
   // Memory at memory_nodes keyframes (optimisation off; dictionary and graph grow as in flight).
   double bytes_per_node = 0, total_bytes = 0, rss_delta = 0;
@@ -165,11 +171,17 @@ int run_bench_slam(const std::vector<std::string>& argv) {
     nlohmann::json j;
     j["nodes"] = nodes;
     j["detection_verification_median_ms"] = kestrel_run.median_ms;
-    j["baseline"] = "linear word search (no FLANN index)";
+    j["search"] = std::string("exact blocked scan, ") + IncrementalVocabulary::simd_path();
+    j["baseline"] = "FLANN kd-tree (4 trees, 256 checks) + exact tail scan (previous default)";
     j["baseline_median_ms"] = baseline.median_ms;
     j["process_cpu_median_ms"] = kestrel_run.cpu_median_ms;
     j["baseline_process_cpu_median_ms"] = baseline.cpu_median_ms;
     j["speedup_vs_baseline"] = ratio;
+    j["sse2_median_ms"] = sse2_run.median_ms;
+    j["sse2_process_cpu_median_ms"] = sse2_run.cpu_median_ms;
+    j["vocabulary_words"] = kestrel_run.words;
+    j["baseline_vocabulary_words"] = baseline.words;
+    j["baseline_loops_accepted"] = baseline.loops;
     j["target_ms"] = 20.0;
     j["loops_accepted"] = kestrel_run.loops;
     j["loops_rejected"] = kestrel_run.rejected;
@@ -182,11 +194,14 @@ int run_bench_slam(const std::vector<std::string>& argv) {
                    {"target_total_bytes", 1073741824.0}};
     std::cout << j.dump() << std::endl;
   } else {
-    std::printf("loop detection + verification per keyframe at %d nodes: median %.3f ms (target < 20 ms)\n", nodes,
-                kestrel_run.median_ms);
-    std::printf("baseline (linear word search): median %.3f ms  -> speed-up %.2fx\n", baseline.median_ms, ratio);
-    std::printf("thread CPU time per process() call, median: %.3f ms (baseline %.3f ms)\n", kestrel_run.cpu_median_ms,
-                baseline.cpu_median_ms);
+    std::printf("loop detection + verification per keyframe at %d nodes: median %.3f ms (target < 20 ms), exact "
+                "search, %s kernel, %zu words\n",
+                nodes, kestrel_run.median_ms, IncrementalVocabulary::simd_path(), kestrel_run.words);
+    std::printf("baseline (FLANN kd-tree, previous default): median %.3f ms, %zu words -> speed-up %.2fx\n",
+                baseline.median_ms, baseline.words, ratio);
+    std::printf("exact search with the sse2 kernel: median %.3f ms\n", sse2_run.median_ms);
+    std::printf("thread CPU time per process() call, median: %.3f ms (baseline %.3f ms, sse2 %.3f ms)\n",
+                kestrel_run.cpu_median_ms, baseline.cpu_median_ms, sse2_run.cpu_median_ms);
     std::printf("loops accepted %zu, rejected %zu; linear-scan kernel: %s\n", kestrel_run.loops, kestrel_run.rejected,
                 IncrementalVocabulary::simd_path());
     if (memory_nodes > 0)
@@ -209,6 +224,7 @@ KESTREL_REGISTER_COMMAND("plot slam-stats", "plot per-node SLAM timings (CSV fro
                          "kestrel plot slam-stats stats.csv --out fig.png", run_plot_stats);
 KESTREL_REGISTER_COMMAND("bench slam", "loop detection/verification time at 1000 nodes and memory at 10000 nodes",
                          "kestrel bench slam [--nodes 1000] [--memory-nodes 10000] [--json]\n"
-                         "Synthetic keyframes (300 features, 64-D float descriptors). Baseline: the same pipeline\n"
-                         "with an exhaustive linear word search instead of the FLANN kd-tree index.",
+                         "Synthetic keyframes (300 features, 64-D float descriptors). Default: exact blocked word\n"
+                         "search (AVX2/SSE2). Baseline: the same pipeline with the FLANN kd-tree index (the previous\n"
+                         "default); also the exact search forced to the SSE2 kernel. Deterministic (seeded world).",
                          run_bench_slam);

@@ -1,8 +1,13 @@
 // `kestrel slam run`: stereo VO (components/stereo_odometry) + graph SLAM over a dataset folder.
 // Built only when the datasets, stereo_depth (rectifier), stereo_odometry and evaluation
 // libraries are part of the build.
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <iomanip>
 #include <iostream>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "kestrel/common/cli.h"
@@ -28,6 +33,70 @@ double ate_rmse(const Trajectory& gt, const Trajectory& est) {
   return evaluation::compute_ape(a.ref, a.est, evaluation::Alignment::kSe3).translation.rmse;
 }
 
+// Ground-truth pose nearest in time to `t` (within max_dt seconds), for checking loop edges.
+std::optional<Eigen::Isometry3d> gt_at(const Trajectory& gt, double t, double max_dt) {
+  auto it = std::lower_bound(gt.begin(), gt.end(), t, [](const StampedPose& p, double s) { return p.t < s; });
+  const StampedPose* best = nullptr;
+  if (it != gt.end()) best = &*it;
+  if (it != gt.begin() && (!best || std::abs(std::prev(it)->t - t) < std::abs(best->t - t))) best = &*std::prev(it);
+  if (!best || std::abs(best->t - t) > max_dt) return std::nullopt;
+  return best->T_world_body;
+}
+
+// Every accepted loop edge compared with the ground-truth relative pose of its two nodes. An
+// edge is a false loop when its translation is off by more than max_translation_m or its
+// rotation by more than max_rotation_deg: a wrong place match gives errors of metres, a correct
+// one (PnP on stereo points) centimetres.
+struct LoopCheck {
+  size_t checked = 0, false_loops = 0, unverifiable = 0;
+  double max_translation_error = 0, max_rotation_error_deg = 0;
+  nlohmann::json false_list = nlohmann::json::array();
+};
+
+LoopCheck check_loops(const graph_slam::GraphSlam& slam, const Trajectory& gt, double max_translation_m,
+                      double max_rotation_deg, const std::string& csv_path) {
+  std::ofstream csv;
+  if (!csv_path.empty()) {
+    csv.open(csv_path);
+    if (!csv) throw InputError(csv_path, "", "cannot write the loop CSV");
+    csv << "query_node,candidate_node,query_stamp,candidate_stamp,posterior,inliers,accepted,reason,"
+           "translation_error_m,rotation_error_deg,gt_distance_m\n";
+  }
+  LoopCheck c;
+  for (const auto& e : slam.loop_events()) {
+    const auto& q = slam.node(e.query_node);
+    const auto& k = slam.node(e.candidate_node);
+    const auto Tq = gt_at(gt, q.stamp, 0.02), Tk = gt_at(gt, k.stamp, 0.02);
+    double et = NAN, er = NAN, dist = NAN;
+    if (Tq && Tk) {
+      const Eigen::Isometry3d truth = Tk->inverse() * *Tq;
+      const Eigen::Isometry3d err = truth.inverse() * e.T_candidate_query;
+      et = err.translation().norm();
+      er = Eigen::AngleAxisd(err.linear()).angle() * 180.0 / M_PI;
+      dist = truth.translation().norm();
+    }
+    if (e.accepted) {
+      if (!(Tq && Tk)) {
+        ++c.unverifiable;
+      } else {
+        ++c.checked;
+        c.max_translation_error = std::max(c.max_translation_error, et);
+        c.max_rotation_error_deg = std::max(c.max_rotation_error_deg, er);
+        if (et > max_translation_m || er > max_rotation_deg) {
+          ++c.false_loops;
+          c.false_list.push_back({{"query", e.query_node}, {"candidate", e.candidate_node},
+                                  {"translation_error_m", et}, {"rotation_error_deg", er}});
+        }
+      }
+    }
+    if (csv.is_open())
+      csv << e.query_node << ',' << e.candidate_node << ',' << std::setprecision(15) << q.stamp << ',' << k.stamp << ','
+          << std::setprecision(6) << e.posterior << ',' << e.inliers << ',' << (e.accepted ? 1 : 0) << ",\""
+          << e.reason << "\"," << et << ',' << er << ',' << dist << '\n';
+  }
+  return c;
+}
+
 int run_slam(const std::vector<std::string>& argv) {
   cli::Args args(argv, {"json"});
   const std::string dir = args.require("dataset");
@@ -35,6 +104,10 @@ int run_slam(const std::vector<std::string>& argv) {
   const std::string stats_path = args.get("stats", "");
   const std::string map_path = args.get("save-map", "");
   const std::string gt_path = args.get("gt", "");  // TUM ground truth when the dataset has none
+  const std::string vo_out_path = args.get("vo-out", "");
+  const std::string loops_path = args.get("loops", "");
+  const double loop_max_t = args.get_double("loop-max-error-m", 0.5);
+  const double loop_max_r = args.get_double("loop-max-error-deg", 5.0);
   const bool json = args.flag("json");
   args.reject_unknown();
 
@@ -73,6 +146,10 @@ int run_slam(const std::vector<std::string>& argv) {
   const auto poses = slam.poses();
   for (size_t i = 0; i < slam.num_nodes(); ++i) est.push_back({slam.node(static_cast<int>(i)).stamp, poses[i]});
   write_trajectory(out_path, est, TrajectoryFormat::kTum);
+  Trajectory vo_keyframes;  // the same nodes before the graph corrected them (VO-only estimate)
+  for (size_t i = 0; i < slam.num_nodes(); ++i)
+    vo_keyframes.push_back({slam.node(static_cast<int>(i)).stamp, slam.node(static_cast<int>(i)).T_odom_base});
+  if (!vo_out_path.empty()) write_trajectory(vo_out_path, vo_keyframes, TrajectoryFormat::kTum);
   if (!stats_path.empty()) slam.write_statistics_csv(stats_path);
   if (!map_path.empty()) slam.save(map_path);
 
@@ -83,11 +160,20 @@ int run_slam(const std::vector<std::string>& argv) {
                       {"loops_accepted", accepted}, {"loops_rejected", rejected}, {"out", out_path}};
   const Trajectory gt = gt_path.empty() ? source->ground_truth() : read_trajectory(gt_path, TrajectoryFormat::kTum);
   if (!gt.empty() && est.size() >= 3) {
-    Trajectory vo_keyframes;
-    for (size_t i = 0; i < slam.num_nodes(); ++i)
-      vo_keyframes.push_back({slam.node(static_cast<int>(i)).stamp, slam.node(static_cast<int>(i)).T_odom_base});
     j["ate_rmse_m"] = ate_rmse(gt, est);
     j["vo_ate_rmse_m"] = ate_rmse(gt, vo_keyframes);
+    j["path_length_m"] = evaluation::path_length(gt);
+  }
+  if (!gt.empty()) {
+    const LoopCheck c = check_loops(slam, gt, loop_max_t, loop_max_r, loops_path);
+    j["loops_checked"] = c.checked;
+    j["loops_false"] = c.false_loops;
+    j["loops_unverifiable"] = c.unverifiable;
+    j["loop_max_translation_error_m"] = c.max_translation_error;
+    j["loop_max_rotation_error_deg"] = c.max_rotation_error_deg;
+    j["false_loops"] = c.false_list;
+  } else if (!loops_path.empty()) {
+    check_loops(slam, gt, loop_max_t, loop_max_r, loops_path);
   }
   if (json) {
     std::cout << j.dump() << std::endl;
@@ -97,6 +183,9 @@ int run_slam(const std::vector<std::string>& argv) {
     if (j.contains("ate_rmse_m"))
       std::printf("ATE (SE3-aligned, keyframes): SLAM %.4f m, VO only %.4f m\n", j["ate_rmse_m"].get<double>(),
                   j["vo_ate_rmse_m"].get<double>());
+    if (j.contains("loops_false"))
+      std::printf("accepted loops vs ground truth: %zu checked, %zu false (> %.2f m or > %.1f deg)\n",
+                  j["loops_checked"].get<size_t>(), j["loops_false"].get<size_t>(), loop_max_t, loop_max_r);
   }
   return cli::kOk;
 }
@@ -104,7 +193,11 @@ int run_slam(const std::vector<std::string>& argv) {
 }  // namespace
 
 KESTREL_REGISTER_COMMAND("slam run", "stereo VO + graph SLAM with loop closure over a EuRoC/KITTI folder",
-                         "kestrel slam run --dataset DIR --out traj.tum [--gt gt.tum] [--stats stats.csv] [--save-map map.bin] [--json]\n"
+                         "kestrel slam run --dataset DIR --out traj.tum [--vo-out vo.tum] [--gt gt.tum] [--stats stats.csv]\n"
+                         "    [--loops loops.csv] [--loop-max-error-m 0.5] [--loop-max-error-deg 5] [--save-map map.bin] [--json]\n"
                          "Rectifies, runs kestrel's stereo VO, feeds its keyframes to graph SLAM, writes the optimised\n"
-                         "keyframe trajectory (TUM). JSON: nodes, loops accepted/rejected, ATE (SE3) if ground truth.",
+                         "keyframe trajectory (TUM) and, with --vo-out, the same keyframes as the VO estimated them.\n"
+                         "JSON: nodes, loops accepted/rejected, ATE (SE3) if ground truth; with ground truth every\n"
+                         "accepted loop edge is compared with the true relative pose (loops_false = off by more than\n"
+                         "the --loop-max-error limits). --loops: every verified hypothesis with its errors (CSV).",
                          run_slam);

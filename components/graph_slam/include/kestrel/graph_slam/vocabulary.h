@@ -2,10 +2,15 @@
 //
 // Every descriptor of a new signature is quantised to its nearest word when the nearest-
 // neighbour distance ratio test passes (d1 < nndr_ratio * d2); otherwise it founds a new word.
-// Words are searched in a FLANN index (kd-tree forest for float/L2 descriptors, LSH for
-// binary/Hamming descriptors) over the words present at the last rebuild, plus a linear
-// scan over the words added since (SSE2 kernel for L2 when available, scalar otherwise).
-// The index is rebuilt when the unindexed tail grows past rebuild_fraction of the indexed words.
+//
+// Search: while the vocabulary has at most exact_search_max_words words, an exact brute-force
+// scan (cache-blocked, AVX2+FMA or SSE2 kernel chosen at run time, scalar otherwise; popcount
+// for binary descriptors). The exact scan is the default because an approximate search that
+// misses the true nearest word makes the ratio test fail and founds a duplicate word: measured
+// with FLANN (4 kd-trees, 256 checks) on the bench world, 5x more words and a slower pipeline
+// (docs/slam.md). Beyond the limit, a FLANN index (kd-tree forest for float/L2, LSH for
+// binary/Hamming) over the words present at the last rebuild, plus the exact scan over the words
+// added since; rebuilt when that tail grows past rebuild_fraction of the indexed words.
 //
 // Descriptor rows: CV_32F (L2 distance) or CV_8U (Hamming). All rows must share type and width.
 #pragma once
@@ -22,6 +27,10 @@ namespace kestrel::graph_slam {
 
 struct VocabularyOptions {
   double nndr_ratio = 0.8;       ///< nearest / second-nearest distance ratio to accept a word
+  /// Exact search up to this many words; FLANN beyond (0 = always FLANN once >= 2 words).
+  size_t exact_search_max_words = 60000;
+  /// Exact-scan kernel: "" = the best this CPU runs (simd_path()); "avx2", "sse2", "scalar" force one.
+  std::string kernel;
   int kdtree_trees = 4;          ///< FLANN randomised kd-trees (float descriptors)
   int search_checks = 256;       ///< FLANN leaf checks per query
   size_t min_rebuild_tail = 256; ///< never rebuild for fewer unindexed words than this
@@ -48,8 +57,10 @@ class IncrementalVocabulary {
   cv::Mat word(int id) const { return storage_.row(id); }
   /// Bytes held by word storage and index bookkeeping (not FLANN's internal trees).
   size_t memory_bytes() const;
-  /// "sse2" or "scalar": the kernel used for the linear scan of float descriptors.
+  /// "avx2", "sse2" or "scalar": the kernel the exact scan of float descriptors uses on this CPU.
   static const char* simd_path();
+  /// True while searches are exact (no FLANN index in use).
+  bool exact() const { return !index_; }
 
   /// Rebuilds from stored words (used after loading a map).
   void set_words(const cv::Mat& words);
@@ -76,6 +87,11 @@ class IncrementalVocabulary {
 
 /// L2 distance between float rows (n floats); dispatches to SSE2 when compiled in.
 float l2_distance(const float* a, const float* b, int n);
+/// Squared L2 distances of one query row to `count` consecutive rows of `words` (row stride
+/// `cols` floats), written to out[0..count). Uses the kernel reported by simd_path(); `path`
+/// forces "avx2", "sse2" or "scalar" (tests; an unsupported path throws std::invalid_argument).
+void squared_l2_to_rows(const float* query, const float* words, size_t count, int cols, float* out,
+                        const char* path = nullptr);
 /// Hamming distance between byte rows.
 int hamming_distance(const uint8_t* a, const uint8_t* b, int n);
 
