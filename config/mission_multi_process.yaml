@@ -31,6 +31,7 @@ processes:
           ack_timeout_s: 20
           wait_for_subscribers: 2
           threads: 1
+          max_range_m: 60        # as `kestrel mission run`: the far ground is sky, not aliased texture
   - name: depth
     restart: on-failure
     restart_backoff_s: 0.2

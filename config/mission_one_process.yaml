@@ -27,6 +27,7 @@ processes:
           ack_timeout_s: 20
           wait_for_subscribers: 2
           threads: 1
+          max_range_m: 60        # as `kestrel mission run`: the far ground is sky, not aliased texture
       - type: stereo_depth
         name: stereo_depth
         parameters: {max_disparity: 48, max_range_m: 7.0, qos: state}

@@ -22,6 +22,7 @@ processes:
           qos: sensor            # best effort, keep-last: a late frame is dropped, never queued
           lockstep: false
           threads: 1
+          max_range_m: 60        # as `kestrel mission run`: the far ground is sky, not aliased texture
       - type: stereo_depth
         name: stereo_depth
         parameters: {max_disparity: 96, max_range_m: 7.0, qos: sensor}

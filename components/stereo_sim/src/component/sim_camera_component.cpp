@@ -51,6 +51,8 @@ class SimCameraComponent : public rt::Component {
     options.noise_seed = static_cast<uint64_t>(p.get_int("seed", 0, 0));
     options.gain = p.get_double("gain", 1.0, 1e-3, 100.0);
     options.threads = static_cast<int>(p.get_int("threads", 0, 0, 256));
+    // Beyond this a ray sees sky (`kestrel mission run` renders with 60 m: no aliased far ground).
+    options.max_range = p.get_double("max_range_m", options.max_range, 0.1, 1e6);
     const std::string mode = p.get_choice("mode", "trajectory", {"trajectory", "vehicle"});
     vehicle_mode_ = mode == "vehicle";
     const std::string trajectory_file = p.get_string("trajectory", "");
