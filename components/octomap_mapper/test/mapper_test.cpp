@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "kestrel/common/error.h"
 #include "kestrel/common/parameters.h"
@@ -81,6 +82,22 @@ TEST(Mapper, RebuildAfterPoseCorrectionEqualsInsertingAtCorrectedPoses) {
   Mapper drifted_map;
   for (size_t i = 0; i < 6; ++i) drifted_map.insert(frames[i].points, frames[i].free_rays, drifted[i]);
   EXPECT_FALSE(trees_identical(direct.tree(), drifted_map.tree(), &why));
+  // "Walls don't double", against the scene's geometry: the drifted map holds walls displaced by up
+  // to 20 cm / 5 degrees (false positives beyond one voxel), the re-integrated one does not.
+  EvaluationBounds b;
+  b.min = Eigen::Vector3d(-7.5, -5.5, -0.4);
+  b.max = Eigen::Vector3d(7.5, 5.5, 3.0);
+  auto score = [&](const octomap::OcTree& t) {
+    return evaluate_map(t, [&](const Eigen::Vector3d& p) { return scene.occupied(p); }, b);
+  };
+  const MapScore rebuilt = score(mapper.tree()), doubled = score(drifted_map.tree());
+  const size_t fp_rebuilt = rebuilt.predicted_occupied - rebuilt.true_positive;
+  const size_t fp_doubled = doubled.predicted_occupied - doubled.true_positive;
+  std::printf("voxels farther than one voxel from any wall: %zu of %zu after re-integration, %zu of %zu with "
+              "drifted poses\n",
+              fp_rebuilt, rebuilt.predicted_occupied, fp_doubled, doubled.predicted_occupied);
+  EXPECT_GT(fp_doubled, 50u);
+  EXPECT_LT(fp_rebuilt * 10, fp_doubled);
 }
 
 TEST(Mapper, MovingPersonInFrontOfTexturelessWallIsClearedWithinTwoUpdates) {
