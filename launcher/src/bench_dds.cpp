@@ -42,6 +42,10 @@ constexpr size_t kStereo = 640 * 480 * 2;
 // put the same number of bytes on the wire.
 constexpr size_t ping_wire_bytes(size_t payload) { return 8 + 8 + 4 + payload; }
 
+// ddsperf's data QoS: reliable keep-all, at most 10000 samples held (so a subscriber that
+// falls behind throttles the publisher instead of growing its history without bound).
+const rt::Qos kThroughputQos = rt::Qos::keep_all().limited(10000);
+
 std::string self_exe() {
   char buf[PATH_MAX];
   const ssize_t n = readlink("/proc/self/exe", buf, sizeof(buf) - 1);
@@ -330,7 +334,7 @@ double kestrel_throughput(rt::Context& ctx, size_t bytes, double duration, bool 
   for (int i = 0; i < 4; ++i) pool.push_back(make_ping(bytes, 0));
   std::shared_ptr<rt::Subscription<Ping>> sub;
   if (local)
-    sub = std::make_shared<rt::Subscription<Ping>>(ctx, "rt/bench/data", rt::Qos::keep_all(), &sink_strand,
+    sub = std::make_shared<rt::Subscription<Ping>>(ctx, "rt/bench/data", kThroughputQos, &sink_strand,
                                                    [&](const rt::MessagePtr<Ping>& p) {
                                                      bool found = false;
                                                      for (const auto& q : pool) found = found || q.get() == p.get();
@@ -410,7 +414,7 @@ int run_peer(const std::vector<std::string>& argv) {
   if (role != "sink") throw cli::UsageError("--role must be pong, raw-pong or sink");
   std::atomic<uint64_t> count{0};
   std::atomic<int64_t> first_ns{0}, last_ns{0};
-  rt::Subscription<Ping> sub(ctx, "rt/bench/data", rt::Qos::keep_all(), &strand, [&](const rt::MessagePtr<Ping>&) {
+  rt::Subscription<Ping> sub(ctx, "rt/bench/data", kThroughputQos, &strand, [&](const rt::MessagePtr<Ping>&) {
     const int64_t now = rt::Clock::monotonic_ns();
     if (count.fetch_add(1) == 0) first_ns = now;
     last_ns = now;
@@ -477,20 +481,20 @@ Round run_round(rt::Context& ctx, int domain, double duration, const std::functi
   note(dp_thr);
   r.dp_thr = dp_thr.rate_per_s;
   progress("kestrel throughput 1 KiB, two processes, batched writer");
-  r.k_thr = kestrel_throughput(ctx, kSmall, duration, false, domain, rt::Qos::keep_all().batched(), nullptr);
+  r.k_thr = kestrel_throughput(ctx, kSmall, duration, false, domain, kThroughputQos.batched(), nullptr);
   progress("kestrel throughput 1 KiB, two processes, unbatched writer");
-  r.k_thr_unbatched = kestrel_throughput(ctx, kSmall, duration, false, domain, rt::Qos::keep_all(), nullptr);
+  r.k_thr_unbatched = kestrel_throughput(ctx, kSmall, duration, false, domain, kThroughputQos, nullptr);
 
   progress("ddsperf pub/sub stereo frame");
   const DdsperfResult dp_stereo = run_ddsperf(false, stereo_wire, domain + 3, duration);
   note(dp_stereo);
   r.dp_stereo = dp_stereo.rate_per_s;
   progress("kestrel throughput stereo frame, two processes");
-  r.k_stereo = kestrel_throughput(ctx, kStereo, duration, false, domain, rt::Qos::keep_all(), nullptr);
+  r.k_stereo = kestrel_throughput(ctx, kStereo, duration, false, domain, kThroughputQos, nullptr);
   progress("kestrel throughput stereo frame, one process");
-  r.k_stereo_local = kestrel_throughput(ctx, kStereo, duration, true, domain, rt::Qos::keep_all(), &r.zero_copy);
+  r.k_stereo_local = kestrel_throughput(ctx, kStereo, duration, true, domain, kThroughputQos, &r.zero_copy);
   progress("kestrel throughput 1 KiB, one process");
-  r.k_thr_local = kestrel_throughput(ctx, kSmall, duration, true, domain, rt::Qos::keep_all(), nullptr);
+  r.k_thr_local = kestrel_throughput(ctx, kSmall, duration, true, domain, kThroughputQos, nullptr);
   return r;
 }
 
@@ -506,12 +510,12 @@ nlohmann::json configurations() {
                           "condition, dds_take into a reused buffer, dds_write); full round trip, median"},
       {"ddsperf_rtt", "ddsperf ping/pong waitset, KeyedSeq (keyed, " + small +
                           "), reliable keep-last 1; ddsperf prints half the round trip, shown x2"},
-      {"kestrel_throughput_1k", "Ping_ " + small + ", " + rt::Qos::keep_all().batched().describe() +
+      {"kestrel_throughput_1k", "Ping_ " + small + ", " + kThroughputQos.batched().describe() +
                                     "; rate counted by the subscriber process (unbatched writer also shown)"},
       {"ddsperf_throughput_1k", "ddsperf pub/sub waitset, KeyedSeq " + small +
                                     ", reliable keep-all, max 10000 samples; ddsperf always batches writes "
                                     "(dds_write_set_batch(true)); subscriber's rate, median of 1 s windows"},
-      {"stereo", "Ping_ " + stereo + ", " + rt::Qos::keep_all().describe() + " (unbatched; fragmented anyway) vs "
+      {"stereo", "Ping_ " + stereo + ", " + kThroughputQos.describe() + " (unbatched; fragmented anyway) vs "
                                           "ddsperf KeyedSeq " + stereo},
       {"one_process", "intra-process bus: the published shared_ptr handed to the subscriber's strand, no DDS"}};
 }

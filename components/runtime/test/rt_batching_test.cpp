@@ -1,4 +1,5 @@
-// Write batching (Qos::batched()): when held samples are flushed, and that none is lost.
+// Write batching (Qos::batched()): when held samples are flushed, and that none is lost;
+// resource limits (Qos::limited()).
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -32,6 +33,25 @@ TEST(Batching, DescribedAndOffByDefault) {
   EXPECT_EQ(Qos::state().batched().reliable, Qos::state().reliable);
   EXPECT_NE(Qos::sensor().batched().describe().find("batched"), std::string::npos);
   EXPECT_EQ(Qos::sensor().describe().find("batched"), std::string::npos);
+}
+
+TEST(QosLimits, LimitedSetsTheDdsResourceLimit) {
+  const Qos q = Qos::keep_all().limited(10000);
+  EXPECT_NE(q.describe().find("max 10000 samples"), std::string::npos);
+  for (bool reader : {true, false}) {
+    dds_qos_t* dq = make_dds_qos(q, reader);
+    int32_t max_samples = 0, max_instances = 0, max_per_instance = 0;
+    ASSERT_TRUE(dds_qget_resource_limits(dq, &max_samples, &max_instances, &max_per_instance));
+    EXPECT_EQ(max_samples, 10000);
+    EXPECT_EQ(max_instances, DDS_LENGTH_UNLIMITED);
+    dds_delete_qos(dq);
+  }
+  dds_qos_t* unlimited = make_dds_qos(Qos::keep_all(), true);
+  int32_t max_samples = 0, max_instances = 0, max_per_instance = 0;
+  if (dds_qget_resource_limits(unlimited, &max_samples, &max_instances, &max_per_instance)) {
+    EXPECT_EQ(max_samples, DDS_LENGTH_UNLIMITED);
+  }
+  dds_delete_qos(unlimited);
 }
 
 TEST(Batching, AStrandFlushesOnceAfterABurstAndNothingIsLost) {

@@ -18,6 +18,7 @@ std::string Qos::describe() const {
   return std::string(reliable ? "reliable" : "best-effort") + ", " +
          (transient_local ? "transient-local" : "volatile") +
          (depth > 0 ? ", keep-last " + std::to_string(depth) : std::string(", keep-all")) +
+         (max_samples > 0 ? ", max " + std::to_string(max_samples) + " samples" : std::string()) +
          (batch ? ", batched writes" : "");
 }
 
@@ -25,6 +26,7 @@ dds_qos_t* make_dds_qos(const Qos& qos, bool for_reader) {
   dds_qos_t* q = dds_create_qos();
   if (qos.depth > 0) dds_qset_history(q, DDS_HISTORY_KEEP_LAST, qos.depth);
   else dds_qset_history(q, DDS_HISTORY_KEEP_ALL, DDS_LENGTH_UNLIMITED);
+  if (qos.max_samples > 0) dds_qset_resource_limits(q, qos.max_samples, DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
   if (qos.reliable)
     dds_qset_reliability(q, DDS_RELIABILITY_RELIABLE, DDS_INFINITY);
   else

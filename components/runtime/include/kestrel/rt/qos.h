@@ -23,6 +23,9 @@ struct Qos {
   bool transient_local = false;
   int depth = 10;  ///< keep-last depth; <= 0 means keep-all
   bool batch = false;  ///< write batching of the DDS writer (see above); readers ignore it
+  /// DDS resource limit on samples a reader or writer holds (0 = unlimited). With keep-all it
+  /// turns a slow reader into back-pressure on the writer instead of an ever-growing history.
+  int max_samples = 0;
 
   static Qos sensor() { return {false, false, 5}; }
   static Qos state() { return {true, false, 10}; }
@@ -37,6 +40,12 @@ struct Qos {
   Qos batched() const {
     Qos q = *this;
     q.batch = true;
+    return q;
+  }
+  /// This profile with a resource limit of `n` samples (>= depth for keep-last).
+  Qos limited(int n) const {
+    Qos q = *this;
+    q.max_samples = n;
     return q;
   }
   std::string describe() const;
