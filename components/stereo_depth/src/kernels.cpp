@@ -658,7 +658,8 @@ KESTREL_AVX2 inline uint8_t fused_step(const FusedCtx<NV>& f, const __m256i* c, 
   const __m256i cap = _mm256_adds_epu8(mlp, f.p2);
   __m256i vmin = f.ones255;
   for (int j = 0; j < NV; ++j) {
-    __m256i t = _mm256_min_epu8(l0[j], _mm256_min_epu8(_mm256_adds_epu8(lm[j], f.p1), _mm256_adds_epu8(lq[j], f.p1)));
+    // min(lm + P1, lq + P1) == min(lm, lq) + P1 for saturating adds: one add instead of two.
+    __m256i t = _mm256_min_epu8(l0[j], _mm256_adds_epu8(_mm256_min_epu8(lm[j], lq[j]), f.p1));
     t = _mm256_sub_epi8(_mm256_min_epu8(t, cap), mlp);
     __m256i v = _mm256_add_epi8(c[j], t);
     if (j == NV - 1) v = _mm256_or_si256(v, f.tail);
@@ -747,13 +748,17 @@ struct FusedCostRow {
   }
 };
 
-KESTREL_AVX2 inline void widen_add(const __m256i v, uint16_t* sum, bool init) {
-  __m256i* s0 = reinterpret_cast<__m256i*>(sum);
-  __m256i* s1 = reinterpret_cast<__m256i*>(sum + 16);
-  const __m256i w0 = _mm256_cvtepu8_epi16(_mm256_castsi256_si128(v));
-  const __m256i w1 = _mm256_cvtepu8_epi16(_mm256_extracti128_si256(v, 1));
-  _mm256_storeu_si256(s0, init ? w0 : _mm256_add_epi16(_mm256_loadu_si256(s0), w0));
-  _mm256_storeu_si256(s1, init ? w1 : _mm256_add_epi16(_mm256_loadu_si256(s1), w1));
+// 16-bit sums of a pixel live in registers (acc[2j], acc[2j+1] = disparities 32j..32j+31) so
+// each path adds without a load/store round trip.
+KESTREL_AVX2 inline void widen_acc(const __m256i v, __m256i* acc) {
+  acc[0] = _mm256_add_epi16(acc[0], _mm256_cvtepu8_epi16(_mm256_castsi256_si128(v)));
+  acc[1] = _mm256_add_epi16(acc[1], _mm256_cvtepu8_epi16(_mm256_extracti128_si256(v, 1)));
+}
+KESTREL_AVX2 inline void load_acc(const uint16_t* p, int n, __m256i* acc) {
+  for (int w = 0; w < n; ++w) acc[w] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + 16 * w));
+}
+KESTREL_AVX2 inline void store_acc(const __m256i* acc, int n, uint16_t* p) {
+  for (int w = 0; w < n; ++w) _mm256_storeu_si256(reinterpret_cast<__m256i*>(p + 16 * w), acc[w]);
 }
 
 // Winner-take-all of one pixel on NW x 16 costs that stay below 0x8000 (so signed 16-bit
@@ -906,12 +911,17 @@ KESTREL_AVX2 void sgm_fused_band(const SgmFusedCost& cost_src, int W, int D, int
     uint8_t* d8 = eight ? nullptr : ws->down8.data() + px * (y - y_begin);
     uint16_t* d16 = eight ? ws->down16.data() + px * (y - y_begin) : nullptr;
     for (int x = 0; x < W; ++x) {
-      __m256i c[NV];
+      __m256i c[NV], acc[2 * NV];
       cr.at(f, x, c);
-      vertical_steps(x, c, [&](int i, int j, __m256i v) KESTREL_AVX2 {
-        if (d8) _mm256_storeu_si256(reinterpret_cast<__m256i*>(d8 + static_cast<size_t>(x) * Dp + 32 * j), v);
-        if (d16) widen_add(v, d16 + static_cast<size_t>(x) * Dp + 32 * j, i == 0);
+      for (int w = 0; w < 2 * NV; ++w) acc[w] = _mm256_setzero_si256();
+      vertical_steps(x, c, [&](int, int j, __m256i v) KESTREL_AVX2 {
+        if (d8) {
+          _mm256_storeu_si256(reinterpret_cast<__m256i*>(d8 + static_cast<size_t>(x) * Dp + 32 * j), v);
+        } else {
+          widen_acc(v, acc + 2 * j);
+        }
       });
+      if (d16) store_acc(acc, 2 * NV, d16 + static_cast<size_t>(x) * Dp);
     }
     for (int i = 0; i < ndir; ++i) std::swap(prev[i], cur[i]);
   }
@@ -935,22 +945,22 @@ KESTREL_AVX2 void sgm_fused_band(const SgmFusedCost& cost_src, int W, int D, int
     for (int x = W - 1; x >= 0; --x) {
       __m256i c[NV];
       cr.at(f, x, c);
-      uint16_t* s = sum + static_cast<size_t>(x) * Dp;
+      __m256i acc[2 * NV];
+      if (d16) {
+        load_acc(d16 + static_cast<size_t>(x) * Dp, 2 * NV, acc);
+      } else {
+        for (int w = 0; w < 2 * NV; ++w) acc[w] = _mm256_setzero_si256();
+      }
       for (int j = 0; j < NV; ++j) {
         _mm256_storeu_si256(reinterpret_cast<__m256i*>(rc + static_cast<size_t>(x) * Dp + 32 * j), c[j]);
-        if (d16) {
-          _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + 32 * j),
-                              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d16 + static_cast<size_t>(x) * Dp + 32 * j)));
-          _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + 32 * j + 16),
-                              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(d16 + static_cast<size_t>(x) * Dp + 32 * j + 16)));
-        } else {
-          widen_add(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(d8 + static_cast<size_t>(x) * Dp + 32 * j)),
-                    s + 32 * j, true);
-        }
+        if (d8)
+          widen_acc(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(d8 + static_cast<size_t>(x) * Dp + 32 * j)),
+                    acc + 2 * j);
       }
-      vertical_steps(x, c, [&](int, int j, __m256i v) KESTREL_AVX2 { widen_add(v, s + 32 * j, false); });
+      vertical_steps(x, c, [&](int, int j, __m256i v) KESTREL_AVX2 { widen_acc(v, acc + 2 * j); });
       hmin = fused_step_reg<NV>(f, c, h, hmin);
-      for (int j = 0; j < NV; ++j) widen_add(h[j], s + 32 * j, false);
+      for (int j = 0; j < NV; ++j) widen_acc(h[j], acc + 2 * j);
+      store_acc(acc, 2 * NV, sum + static_cast<size_t>(x) * Dp);
     }
     for (int i = 0; i < ndir; ++i) std::swap(prev[i], cur[i]);
 
@@ -970,7 +980,10 @@ KESTREL_AVX2 void sgm_fused_band(const SgmFusedCost& cost_src, int W, int D, int
         c[j] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rc + static_cast<size_t>(x) * Dp + 32 * j));
       hmin = fused_step_reg<NV>(f, c, h, hmin);
       uint16_t* s = sum + static_cast<size_t>(x) * Dp;
-      for (int j = 0; j < NV; ++j) widen_add(h[j], s + 32 * j, false);
+      __m256i acc[2 * NV];
+      load_acc(s, 2 * NV, acc);
+      for (int j = 0; j < NV; ++j) widen_acc(h[j], acc + 2 * j);
+      store_acc(acc, 2 * NV, s);
       if (!emit || x < sp.x_begin || x >= sp.x_end) continue;
       const int kmax = std::min(sp.D - 1, x - sp.margin - sp.min_d);
       if (kmax < 0) continue;
