@@ -19,7 +19,7 @@ const char* matcher_usage() {
          "  --method bm-sad|bm-ssd|bm-ncc|sgm   (default sgm)\n"
          "  --min-disp N (default 0)  --max-disp N (default 64; max-min a multiple of 16)\n"
          "  --block N        BM window side, odd (default 9)\n"
-         "  --paths 4|8      SGM paths (default 8)   --cost census|bt (default census)\n"
+         "  --paths 4|8      SGM paths (default 4)   --cost census|bt (default census)\n"
          "  --p1 N --p2 N    SGM penalties (default 8 / 90)\n"
          "  --uniqueness N   percent (default: 10 for BM, 0 for SGM; 0 = off)\n"
          "  --no-lr          disable the left-right check  --lr-diff N (default 3 px)\n"

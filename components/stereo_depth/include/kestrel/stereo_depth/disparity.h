@@ -41,7 +41,9 @@ struct DisparityOptions {
   bool prefilter = true;
   int prefilter_cap = 31;
   /// SGM: 4 (horizontal + vertical) or 8 (plus diagonals) aggregation paths.
-  int sgm_paths = 8;
+  /// Default 4: on the Middlebury pairs as accurate as 8 paths (bad-2.0 within 0.15 points,
+  /// both below OpenCV StereoSGBM) at about two thirds of the time; see docs/stereo_depth.md.
+  int sgm_paths = 4;
   SgmCost sgm_cost = SgmCost::kCensus;
   /// SGM smoothness penalties in cost units (census: Hamming distance 0..31; BT: x-Sobel
   /// levels clipped at 63). Need 0 < P1 < P2 <= 190 (8-bit path costs).
