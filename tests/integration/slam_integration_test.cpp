@@ -2,14 +2,17 @@
 // the camera (frames rendered along four_trees' trajectory, published in lockstep: the next
 // frame only after the /slam/pose of the previous one) and checks /slam/pose against the
 // rendered ground truth, map -> odom on /tf, a growing /slam/graph, the stage timings, and
-// that a corrupt frame is dropped and reported instead of crashing the process. The map is
-// saved on shutdown (map_path).
+// that a corrupt frame is dropped and reported instead of crashing the process. Persistence:
+// the map is autosaved every keyframe, the first process is SIGKILLed (no shutdown hook runs),
+// a second process reloads the file and relocalises from a start pose in the middle of the
+// excerpt (not the map origin), then saves on a clean SIGINT shutdown.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <cmath>
+#include <fstream>
 #include <map>
 #include <mutex>
 #include <thread>
@@ -151,7 +154,8 @@ TEST(GraphSlamComponent, TracksARenderedSequenceOverDdsAndSurvivesACorruptFrame)
   const std::string map_path = dir + "/map.kslam";
   write_file(dir + "/slam.yaml",
              "processes:\n  - name: slam\n    components:\n      - type: graph_slam\n        name: slam\n"
-             "        parameters: {qos: state, map_path: \"" + map_path + "\", keyframe_translation_m: 0.4}\n");
+             "        parameters: {qos: state, map_path: \"" + map_path + "\", keyframe_translation_m: 0.4,"
+             " autosave_keyframes: 1}\n");
   Peer peer;
   Child launcher = spawn({kestrel_bin(), "launch", dir + "/slam.yaml"}, dir + "/launch.log");
   ASSERT_TRUE(peer.frames.wait_for_remote_subscribers(1, 60)) << read_file(launcher.log_path);
@@ -177,13 +181,23 @@ TEST(GraphSlamComponent, TracksARenderedSequenceOverDdsAndSurvivesACorruptFrame)
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // one more stats period
   const std::string status = peer.current_status();
-  kill(launcher.pid, SIGINT);
-  EXPECT_EQ(wait_exit(launcher, 30), 0) << "survived the corrupt frame and stops cleanly\n"
-                                        << read_file(launcher.log_path);
+  size_t final_nodes = 0;
+  {
+    std::lock_guard<std::mutex> lock(peer.mutex);
+    final_nodes = peer.graph_nodes.empty() ? 0 : peer.graph_nodes.back();
+  }
+  // The autosave of the last keyframe is logged after its graph went out: wait for that line.
+  const std::string saved_line = "(" + std::to_string(final_nodes) + " nodes";
+  ASSERT_TRUE(eventually([&] { return read_file(launcher.log_path).find(saved_line) != std::string::npos; }, 20))
+      << read_file(launcher.log_path);
+  kill(-launcher.pid, SIGKILL);  // crash: shutdown() never runs, only the autosaved file survives
+  EXPECT_EQ(wait_exit(launcher, 30), 128 + SIGKILL) << read_file(launcher.log_path);
   const std::string log = read_file(launcher.log_path);
   EXPECT_NE(log.find("dropped frame 1000"), std::string::npos) << log;
-  EXPECT_NE(log.find("map saved"), std::string::npos) << log;
-  EXPECT_FALSE(read_file(map_path).empty()) << "map written on shutdown";
+  EXPECT_NE(log.find("map saved (autosave)"), std::string::npos) << log;
+  EXPECT_EQ(log.find("map saved (shutdown)"), std::string::npos) << "SIGKILL: no shutdown save\n" << log;
+  EXPECT_FALSE(read_file(map_path).empty()) << "map autosaved before the kill";
+  EXPECT_FALSE(std::ifstream(map_path + ".tmp").good()) << "no half-written temporary left behind";
   EXPECT_NE(status.find("frames 30"), std::string::npos) << status;
   EXPECT_NE(status.find("dropped 1"), std::string::npos) << status;
 
@@ -234,21 +248,31 @@ TEST(GraphSlamComponent, TracksARenderedSequenceOverDdsAndSurvivesACorruptFrame)
   peer.pose.clear();
   }
 
-  // Second run on the saved map: nothing on /slam/pose until a loop to the loaded nodes
-  // relocalises the new session, then poses in the old map frame.
+  // Second run on the map the killed process left: it starts mid-excerpt, more than 1 m from the
+  // map origin, with its own odom frame at identity. Nothing on /slam/pose until a loop to the
+  // loaded nodes relocalises the new session, then poses in the old map frame.
+  {
+    std::lock_guard<std::mutex> lock(peer.mutex);
+    peer.status.clear();  // the killed process's DDS entities may linger until their lease ends:
+  }                       // wait for the new process's own status instead of a matched reader
   Child second = spawn({kestrel_bin(), "launch", dir + "/slam.yaml"}, dir + "/launch2.log");
+  ASSERT_TRUE(eventually([&] { return !peer.current_status().empty(); }, 60)) << read_file(second.log_path);
   ASSERT_TRUE(peer.frames.wait_for_remote_subscribers(1, 60)) << read_file(second.log_path);
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   const int64_t offset_ns = 100'000'000'000LL;
+  constexpr int kRestart = kFrames / 3;
+  ASSERT_GT((truth[kRestart].translation() - truth.front().translation()).norm(), 1.0) << "not a non-origin start";
   int relocalised_at = -1;
-  for (int k = 0; k < kFrames && relocalised_at < 0; ++k) {
+  for (int k = kRestart; k < kFrames && relocalised_at < 0; ++k) {
     peer.frames.publish(make_frame(rendered[k].left, rendered[k].right, calib, stamps[k] + offset_ns, k));
     if (eventually([&] { return peer.has_pose(stamps[k] + offset_ns); }, 0.5)) relocalised_at = k;
   }
   kill(second.pid, SIGINT);
   EXPECT_EQ(wait_exit(second, 30), 0) << read_file(second.log_path);
   ASSERT_GE(relocalised_at, 0) << "never relocalised against the loaded map\n" << read_file(second.log_path);
-  EXPECT_NE(read_file(second.log_path).find("map loaded"), std::string::npos);
+  const std::string log2 = read_file(second.log_path);
+  EXPECT_NE(log2.find("map loaded"), std::string::npos) << log2;
+  EXPECT_NE(log2.find("map saved (shutdown)"), std::string::npos) << "clean stop saves\n" << log2;
   std::lock_guard<std::mutex> lock(peer.mutex);
   const Eigen::Vector3d expected = (truth.front().inverse() * truth[relocalised_at]).translation();
   const double reloc_error = (peer.pose[stamps[relocalised_at] + offset_ns].translation() - expected).norm();

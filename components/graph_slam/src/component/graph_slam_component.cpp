@@ -109,6 +109,7 @@ class GraphSlamComponent : public rt::Component {
     map_path_ = p.get_string("map_path", "");
     save_map_ = p.get_bool("save_map", !map_path_.empty());
     if (save_map_ && map_path_.empty()) p.fail("save_map", "needs map_path");
+    autosave_keyframes_ = static_cast<int>(p.get_int("autosave_keyframes", 10, 0, 1000000));
     map_frame_ = p.get_string("map_frame", "map");
     odom_frame_ = p.get_string("odom_frame", "odom");
     base_frame_ = p.get_string("base_frame", "base_link");
@@ -124,24 +125,14 @@ class GraphSlamComponent : public rt::Component {
     KLOG_INFO(node.name(), "input qos " << qos.describe() << ", loop threshold " << o.filter.accept_threshold
                                         << ", min inliers " << o.verifier.min_inliers << ", map "
                                         << (map_path_.empty() ? "(none)" : map_path_)
-                                        << (save_map_ ? " (saved on shutdown)" : ""));
+                                        << (save_map_ ? " (saved on shutdown" : "")
+                                        << (save_map_ && autosave_keyframes_ > 0
+                                                ? " and every " + std::to_string(autosave_keyframes_) + " keyframes)"
+                                                : save_map_ ? ")" : ""));
     node.set_status("waiting for frames");
   }
 
-  void shutdown() override {
-    if (!slam_ || !save_map_) return;
-    if (map_load_failed_) {
-      KLOG_WARN(node_->name(), "map " << map_path_ << " could not be loaded; not overwriting it");
-      return;
-    }
-    try {
-      slam_->save(map_path_);
-      KLOG_INFO(node_->name(), "map saved: " << map_path_ << " (" << slam_->num_nodes() << " nodes, "
-                                             << slam_->num_signatures() << " signatures)");
-    } catch (const std::exception& e) {
-      KLOG_ERROR(node_->name(), "saving the map to " << map_path_ << " failed: " << e.what());
-    }
-  }
+  void shutdown() override { save_map("shutdown"); }
 
  private:
   void on_frame(const Frame& f) {
@@ -194,6 +185,26 @@ class GraphSlamComponent : public rt::Component {
     localized_ = out.localized;
     if (out.localized) T_map_odom_ = out.T_map_odom;
     publish_graph(f);
+    // Periodic save: a process that is killed (SIGKILL, power loss) never reaches shutdown().
+    // save() writes a temporary file and renames it, so a kill mid-save leaves the last good map.
+    if (autosave_keyframes_ > 0 && keyframes_ % autosave_keyframes_ == 0) save_map("autosave");
+  }
+
+  void save_map(const char* why) {
+    if (!slam_ || !save_map_) return;
+    if (map_load_failed_) {
+      if (!warned_not_overwriting_)
+        KLOG_WARN(node_->name(), "map " << map_path_ << " could not be loaded; not overwriting it");
+      warned_not_overwriting_ = true;
+      return;
+    }
+    try {
+      slam_->save(map_path_);
+      KLOG_INFO(node_->name(), "map saved (" << why << "): " << map_path_ << " (" << slam_->num_nodes()
+                                             << " nodes, " << slam_->num_signatures() << " signatures)");
+    } catch (const std::exception& e) {
+      KLOG_ERROR(node_->name(), "saving the map to " << map_path_ << " failed: " << e.what());
+    }
   }
 
   // Builds the rectifier, the VO and (once) the SLAM from the frame's CameraInfos. Throws
@@ -328,7 +339,8 @@ class GraphSlamComponent : public rt::Component {
   stereo_odometry::StereoOdometryOptions vo_options_;
   GraphSlamOptions slam_options_;
   std::string map_path_, map_frame_, odom_frame_, base_frame_;
-  bool save_map_ = false, map_load_failed_ = false, localized_ = true;
+  bool save_map_ = false, map_load_failed_ = false, localized_ = true, warned_not_overwriting_ = false;
+  int autosave_keyframes_ = 10;
   std::unique_ptr<stereo::Rectifier> rectifier_;
   std::unique_ptr<stereo_odometry::StereoOdometry> vo_;
   std::unique_ptr<GraphSlam> slam_;
