@@ -55,7 +55,9 @@ int run_launch(const std::vector<std::string>& argv) {
     throw cli::UsageError("launch file has no process named '" + only + "'");
   }
   if (effective.processes.size() == 1) return run_in_process(effective, effective.processes[0]);
-  return supervise(effective, self_executable(), SupervisorOptions{});
+  SupervisorOptions supervisor;
+  supervisor.heartbeat_timeout_s = effective.heartbeat_timeout_s;
+  return supervise(effective, self_executable(), supervisor);
 }
 
 int run_component_list(const std::vector<std::string>& argv) {

@@ -3,7 +3,7 @@
 //  1. SIGKILL of the mapper process mid-mission: the supervisor restarts it, the mapper continues
 //     from its last atomic autosave, the planner resynchronises on the new session's snapshot and
 //     replans, and meanwhile the vehicle is commanded to hover (zero /cmd_vel), never an old path.
-//  2. SIGSTOP of the planner process: the supervisor reports the stalled component from its
+//  2. SIGSTOP of the planner process (4 s): the supervisor reports the stalled component from its
 //     missing heartbeat; after SIGCONT the heartbeat is reported back and the flight resumes.
 // The mission must still pass. Measured intervals are printed (wall clock, loaded machine).
 #include <gtest/gtest.h>
@@ -114,15 +114,16 @@ TEST(MissionFaults, MapperKillAndPlannerStallDuringTheMission) {
   ASSERT_GT(t_snapshot, 0) << "the planner did not resynchronise";
   ASSERT_TRUE(eventually([&] { return watch.first_motion_after(t_snapshot) > 0; }, 60));
   const double t_resume = watch.first_motion_after(t_snapshot);
-  // Between the kill and the planner's resynchronisation the vehicle only ever hovered.
-  const auto [max_v_kill, n_kill] = watch.max_command(t_kill + 0.05, t_snapshot);
+  // Between the kill and the first plan after the resynchronisation the vehicle only hovered.
+  const auto [max_v_kill, n_kill] = watch.max_command(t_kill + 0.05, t_resume);
   std::printf("[ SIGKILL mapper ] restarted after %.2f s, autosave loaded after %.2f s, planner resynced "
               "after %.2f s, vehicle moving again after %.2f s; %d commands meanwhile, max %.3f m/s\n",
               t_restart - t_kill, t_loaded - t_kill, t_snapshot - t_kill, t_resume - t_kill, n_kill, max_v_kill);
-  EXPECT_GE(n_kill, 1);
+  // In lockstep a vehicle waiting for a plan does not step at all (sim time stops); a wait longer
+  // than plan_timeout_s is a zero-command hover step. Either way: no non-zero command.
   EXPECT_EQ(max_v_kill, 0.0) << "the vehicle flew during the outage";
 
-  // --- 2. SIGSTOP the planner for 3 s -----------------------------------------------------------
+  // --- 2. SIGSTOP the planner for 4 s (> the vehicle's 3 s plan timeout) -----------------------------------------------------------
   const size_t n_now = watch.pose_count();
   ASSERT_TRUE(wait_poses(watch, n_now + 15, 300));
   const pid_t planner = child_pid(launch, "planning");
@@ -132,7 +133,7 @@ TEST(MissionFaults, MapperKillAndPlannerStallDuringTheMission) {
   ASSERT_EQ(kill(planner, SIGSTOP), 0);
   const double t_detect =
       wait_for_log(c.log_path, "heartbeat lost: component 'dstar_planner'", 10, log_before_stop);
-  std::this_thread::sleep_for(std::chrono::duration<double>(std::max(0.0, t_stop + 3.0 - wall_s())));
+  std::this_thread::sleep_for(std::chrono::duration<double>(std::max(0.0, t_stop + 4.0 - wall_s())));
   const double t_cont = wall_s();
   ASSERT_EQ(kill(planner, SIGCONT), 0);
   const double t_back = wait_for_log(c.log_path, "heartbeat back: component 'dstar_planner'", 10, log_before_stop);
@@ -150,7 +151,8 @@ TEST(MissionFaults, MapperKillAndPlannerStallDuringTheMission) {
   std::printf("%s\n", r.dump().substr(0, 3000).c_str());
   EXPECT_TRUE(r.value("reached_goal", false));
   EXPECT_TRUE(r.value("passed", false)) << r.value("failure", std::string("?"));
-  EXPECT_GE(r.value("stale_steps", 0), 2);
+  EXPECT_GE(r.value("stale_steps", 0), 1);  // the 4 s stop outlasts the 3 s plan timeout
+  EXPECT_GE(n_stop, 1);
 }
 
 }  // namespace

@@ -26,6 +26,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <map>
 #include <optional>
 #include <set>
@@ -106,7 +107,7 @@ class VehicleSimComponent : public rt::Component {
     const Parameters& p = node.params();
     if (!p.has("mission")) p.fail("mission", "missing: the mission YAML (config/missions/*.yaml)");
     spec_ = MissionSpec::load(p.get_string("mission", ""));
-    world_ = std::make_unique<sim::World>(sim::World::load(spec_.world));
+    world_ = std::make_shared<const sim::World>(sim::World::load(spec_.world));
     realtime_ = p.get_choice("mode", "lockstep", {"lockstep", "realtime"}) == "realtime";
     const std::string pose_topic = p.get_string("pose_topic", "/odom");
     const std::string pose_type = p.get_choice("pose_type", "odometry", {"odometry", "pose_stamped"});
@@ -114,6 +115,7 @@ class VehicleSimComponent : public rt::Component {
     stale_after_s_ = p.get_double("stale_after_s", 0.5, 0.01, 60.0);
     control_rate_hz_ = p.get_double("control_rate_hz", 50.0, 1.0, 1000.0);
     start_delay_s_ = p.get_double("start_delay_s", 1.0, 0.0, 60.0);
+    first_frame_settle_s_ = p.get_double("first_frame_settle_s", 1.0, 0.0, 60.0);
     out_dir_ = p.get_string("out_dir", "");
     exit_at_end_ = p.get_bool("exit_at_end", true);
     const std::vector<std::string> none;
@@ -124,6 +126,8 @@ class VehicleSimComponent : public rt::Component {
     goals_ = spec_.via;
     goals_.push_back(spec_.goal);
     T_map_est_ = vehicle_->pose();  // odom is aligned with map at take-off
+    // The reference plan on the exact world takes seconds: off the strand, or the heartbeat stops.
+    reference_length_ = std::async(std::launch::async, [spec = spec_, world = world_] { return reference_length(spec, *world); }).share();
 
     pose_pub_ = node.create_publisher<PoseMsg>("/sim/vehicle_pose", rt::Qos::state());
     goal_pub_ = node.create_publisher<PoseMsg>("/goal_pose", rt::Qos::events());
@@ -216,6 +220,7 @@ class VehicleSimComponent : public rt::Component {
     if (!started_) {
       planner_waiting_for_odometry_ = s.status == kestrel_msg_PlannerStatus_Constants_INPUTS_STALE &&
                                       rt::get_string(s.detail).rfind("no odometry", 0) == 0;
+      last_map_sequence_ = s.map_sequence;  // frame 0's answer must include frame 0's map update
       return;
     }
     // First answer per source image: the end-to-end latency image -> path.
@@ -259,17 +264,10 @@ class VehicleSimComponent : public rt::Component {
     T_map_est_ = T_odom_base;  // map == odom: no SLAM correction on this topic
     est_stamp_ns_ = stamp_ns;
     est_wall_ = wall_s();
-    auto it = truth_by_stamp_.find(stamp_ns);
-    if (it != truth_by_stamp_.end()) {
-      sq_err_ += (it->second - T_odom_base.translation()).squaredNorm();
-      ++ate_samples_;
-      est_positions_.push_back(T_odom_base.translation());
-      est_truth_.push_back(it->second);
-      est_times_.push_back(static_cast<double>(stamp_ns - first_stamp_ns_) * 1e-9);
-      truth_by_stamp_.erase(truth_by_stamp_.begin(), std::next(it));
-      auto w = frame_wall_.find(stamp_ns);
-      if (w != frame_wall_.end()) odom_latency_ms_.push_back(1e3 * (wall_s() - w->second));
-    }
+    // Matched with the ground truth of the same stamp at the end, whichever arrives first.
+    if (started_) est_by_stamp_[stamp_ns] = T_odom_base.translation();
+    auto w = frame_wall_.find(stamp_ns);
+    if (w != frame_wall_.end()) odom_latency_ms_.push_back(1e3 * (wall_s() - w->second));
   }
 
   void on_truth(const OdomMsg& m) {
@@ -280,7 +278,6 @@ class VehicleSimComponent : public rt::Component {
     frame_wall_[stamp] = wall_s();
     while (frame_wall_.size() > 512) frame_wall_.erase(frame_wall_.begin());
     truth_by_stamp_[stamp] = p;
-    while (truth_by_stamp_.size() > 512) truth_by_stamp_.erase(truth_by_stamp_.begin());
     ++frames_;
     if (realtime_) return;
     if (awaiting_) {
@@ -321,6 +318,10 @@ class VehicleSimComponent : public rt::Component {
       return;
     }
     if (!realtime_) {
+      if (held_pose_stamp_ns_ >= 0 && now >= held_until_) {
+        publish_pose(held_pose_stamp_ns_);
+        held_pose_stamp_ns_ = -1;
+      }
       if (awaiting_ && now > frame_deadline_) {
         ++stale_steps_;
         if (stale_run_++ == 0) stale_since_ = frame_deadline_ - plan_timeout_s_;
@@ -364,6 +365,13 @@ class VehicleSimComponent : public rt::Component {
     if (finished_) return;
     if (stale) follower_.clear();
     control(dt_);
+    if (++steps_ == 1) {
+      // The planner turns "inputs fresh" on its own wall-clock timer once odometry flows: let that
+      // replan happen before frame 1 in every composition (it does not change the search).
+      held_pose_stamp_ns_ = frame_stamp_ns_;
+      held_until_ = wall_s() + first_frame_settle_s_;
+      return;
+    }
     publish_pose(frame_stamp_ns_);  // the next frame's pose and this frame's acknowledgement
   }
 
@@ -402,7 +410,20 @@ class VehicleSimComponent : public rt::Component {
     r.min_clearance_m = min_clearance_;
     r.min_ground_clearance_m = min_ground_clearance_;
     r.path_length_m = path_length_;
-    r.ate_rmse_m = ate_samples_ ? std::sqrt(sq_err_ / ate_samples_) : 0.0;
+    Trajectory est, gt;  // estimate and ground truth at the frames that have both
+    double sq_err = 0;
+    for (const auto& [stamp, p_est] : est_by_stamp_) {
+      auto it = truth_by_stamp_.find(stamp);
+      if (it == truth_by_stamp_.end()) continue;
+      sq_err += (it->second - p_est).squaredNorm();
+      StampedPose a, b;
+      a.t = b.t = static_cast<double>(stamp - first_stamp_ns_) * 1e-9;
+      a.T_world_body.translation() = p_est;
+      b.T_world_body.translation() = it->second;
+      est.push_back(a);
+      gt.push_back(b);
+    }
+    r.ate_rmse_m = est.empty() ? 0.0 : std::sqrt(sq_err / static_cast<double>(est.size()));
     r.flight_time_s = flight_time_;
     r.replans = replans_;
     r.true_positions = true_positions_;
@@ -416,7 +437,7 @@ class VehicleSimComponent : public rt::Component {
         r.failure = "minimum clearance below " + std::to_string(spec_.pass.min_clearance_m) + " m";
     }
     r.passed = r.failure.empty();
-    r.optimal_length_m = reference_length(spec_, *world_);
+    r.optimal_length_m = reference_length_.get();
     rusage usage{};
     getrusage(RUSAGE_SELF, &usage);
     r.cpu_time_s = static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
@@ -440,15 +461,6 @@ class VehicleSimComponent : public rt::Component {
     if (!out_dir_.empty()) {
       std::filesystem::create_directories(out_dir_);
       std::ofstream(out_dir_ + "/report.json") << j.dump(2) << "\n";
-      Trajectory est, gt;
-      for (size_t i = 0; i < est_positions_.size(); ++i) {
-        StampedPose a, b;
-        a.t = b.t = est_times_[i];
-        a.T_world_body.translation() = est_positions_[i];
-        b.T_world_body.translation() = est_truth_[i];
-        est.push_back(a);
-        gt.push_back(b);
-      }
       write_trajectory(out_dir_ + "/estimate.tum", est, TrajectoryFormat::kTum);
       write_trajectory(out_dir_ + "/groundtruth.tum", gt, TrajectoryFormat::kTum);
     }
@@ -457,7 +469,7 @@ class VehicleSimComponent : public rt::Component {
 
   rt::Node* node_ = nullptr;
   MissionSpec spec_;
-  std::unique_ptr<sim::World> world_;
+  std::shared_ptr<const sim::World> world_;
   bool realtime_ = false, exit_at_end_ = true;
   double plan_timeout_s_ = 3.0, stale_after_s_ = 0.5, control_rate_hz_ = 50.0, start_delay_s_ = 1.0, dt_ = 0.1;
   std::string out_dir_;
@@ -485,6 +497,9 @@ class VehicleSimComponent : public rt::Component {
   int64_t last_plan_source_ = -1, last_latency_source_ = -1;
 
   bool awaiting_ = false;
+  uint64_t steps_ = 0;
+  int64_t held_pose_stamp_ns_ = -1;
+  double held_until_ = 0, first_frame_settle_s_ = 1.0;
   int64_t frame_stamp_ns_ = -1, last_frame_stamp_ns_ = -1, first_stamp_ns_ = -1;
   double frame_deadline_ = 0, sim_time_ = 0;
   std::map<int64_t, double> frame_wall_;
@@ -496,10 +511,10 @@ class VehicleSimComponent : public rt::Component {
   double stale_since_ = 0;
   uint64_t frames_ = 0;
   double min_clearance_ = 1e9, min_ground_clearance_ = 1e9, path_length_ = 0, flight_time_ = 0;
-  double sq_err_ = 0;
-  size_t ate_samples_ = 0;
-  std::vector<Eigen::Vector3d> true_positions_, est_positions_, est_truth_;
-  std::vector<double> times_, est_times_, latency_ms_, odom_latency_ms_;
+  std::vector<Eigen::Vector3d> true_positions_;
+  std::map<int64_t, Eigen::Vector3d> est_by_stamp_;
+  std::vector<double> times_, latency_ms_, odom_latency_ms_;
+  std::shared_future<double> reference_length_;
   std::map<std::string, nlohmann::json> stage_stats_;
 };
 
