@@ -21,5 +21,6 @@ endif()
 # The VO accuracy trajectories (config/trajectories/vo_*.yaml) are checked against the simulator's worlds;
 # only when stereo_sim is part of the build (it is configured after this folder, so test by name).
 if(EXISTS ${CMAKE_SOURCE_DIR}/components/stereo_sim AND (NOT KESTREL_COMPONENTS OR "stereo_sim" IN_LIST KESTREL_COMPONENTS))
-  kestrel_test(stereo_odometry_trajectories_test SOURCES test/vo_trajectories_test.cpp DEPS kestrel_stereo_sim)
+  kestrel_test(stereo_odometry_sim_test SOURCES test/vo_trajectories_test.cpp test/vo_rendered_world_test.cpp
+               DEPS kestrel_stereo_odometry kestrel_stereo_sim)
 endif()

@@ -7,7 +7,9 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <map>
+#include <string>
 #include <thread>
 
 #include "kestrel/common/error.h"
@@ -58,22 +60,26 @@ struct Integral {
     const int32_t* p1 = p0 + h * stride;
     return p1[w] - p0[w] - p1[0] + p0[0];
   }
+  /// Haar responses of half-size h centred at integral pointer `mid` (h rows above and below
+  /// stay inside the image).
+  void haar_inside(const int32_t* mid, int h, float* dx, float* dy) const {
+    const int32_t* top = mid - h * stride;
+    const int32_t* bot = mid + h * stride;
+    const int tl = top[-h], tm = top[0], tr = top[h];
+    const int ml = mid[-h], mr = mid[h];
+    const int bl = bot[-h], bm = bot[0], br = bot[h];
+    // right = br - tr - bm + tm, left = bm - tm - bl + tl
+    *dx = float((br - tr - bm + tm) - (bm - tm - bl + tl));
+    // bottom = br - mr - bl + ml, top = mr - tr - ml + tl
+    *dy = float((br - mr - bl + ml) - (mr - tr - ml + tl));
+  }
   /// Haar wavelet responses of side `size` (even) centred at (x, y): dx = right half - left
   /// half, dy = bottom half - top half. Eight integral lookups serve both (4 outer corners +
   /// 4 edge midpoints).
   void haar(int x, int y, int size, bool inside, float* dx, float* dy) const {
     const int h = size / 2;
     if (inside) {
-      const int32_t* top = data + (y - h) * stride + x;
-      const int32_t* mid = data + y * stride + x;
-      const int32_t* bot = data + (y + h) * stride + x;
-      const int tl = top[-h], tm = top[0], tr = top[h];
-      const int ml = mid[-h], mr = mid[h];
-      const int bl = bot[-h], bm = bot[0], br = bot[h];
-      // right = br - tr - bm + tm, left = bm - tm - bl + tl
-      *dx = float((br - tr - bm + tm) - (bm - tm - bl + tl));
-      // bottom = br - mr - bl + ml, top = mr - tr - ml + tl
-      *dy = float((br - mr - bl + ml) - (mr - tr - ml + tl));
+      haar_inside(data + y * stride + x, h, dx, dy);
     } else {
       *dx = float(box(y - h, x, size, h) - box(y - h, x - h, size, h));
       *dy = float(box(y, x - h, h, size) - box(y - h, x - h, h, size));
@@ -88,50 +94,155 @@ struct ResponseLayer {
   int width = 0, height = 0;
   std::vector<float> response;
   std::vector<uint8_t> laplacian;  // 1 when Dxx + Dyy >= 0
+};
 
-  float at_image(int y, int x) const {  // (y, x) image coordinates on a multiple of step
-    return response[(y / step) * width + (x / step)];
+/// Integral-image offsets (relative to the sample's integral pointer) of the four corners of
+/// each of the eight boxes of the Dxx, Dyy and Dxy filters of size L (Bay et al. Fig. 1).
+struct HessianBoxes {
+  std::array<int, 4> xx_outer, xx_inner, yy_outer, yy_inner, xy_tr, xy_bl, xy_tl, xy_br;
+  HessianBoxes(int L, int s) {
+    const int l = L / 3, b = (L - 1) / 2;
+    auto corners = [s](int dr, int dc, int h, int w) {
+      const int o00 = dr * s + dc;
+      return std::array<int, 4>{o00, o00 + w, o00 + h * s, o00 + h * s + w};
+    };
+    xx_outer = corners(-l + 1, -b, 2 * l - 1, L);
+    xx_inner = corners(-l + 1, -l / 2, 2 * l - 1, l);
+    yy_outer = corners(-b, -l + 1, L, 2 * l - 1);
+    yy_inner = corners(-l / 2, -l + 1, l, 2 * l - 1);
+    xy_tr = corners(-l, 1, l, l);
+    xy_bl = corners(1, -l, l, l);
+    xy_tl = corners(-l, -l, l, l);
+    xy_br = corners(1, 1, l, l);
   }
 };
 
-void compute_layer(const Integral& I, ResponseLayer& layer) {
-  const int L = layer.filter, l = L / 3, b = (L - 1) / 2, step = layer.step;
-  layer.width = I.cols / step;
-  layer.height = I.rows / step;
-  layer.response.assign(size_t(layer.width) * layer.height, 0.f);
-  layer.laplacian.assign(size_t(layer.width) * layer.height, 0);
-  const float norm = 1.f / (255.f * float(L) * float(L));
-  const int s = I.stride;
-  // Corner offsets relative to the integral pointer at (r, c), one set per box.
-  auto corners = [s](int dr, int dc, int h, int w) {
-    const int o00 = dr * s + dc;
-    return std::array<int, 4>{o00, o00 + w, o00 + h * s, o00 + h * s + w};
-  };
-  const auto xx_outer = corners(-l + 1, -b, 2 * l - 1, L);
-  const auto xx_inner = corners(-l + 1, -l / 2, 2 * l - 1, l);
-  const auto yy_outer = corners(-b, -l + 1, L, 2 * l - 1);
-  const auto yy_inner = corners(-l / 2, -l + 1, l, 2 * l - 1);
-  const auto xy_tr = corners(-l, 1, l, l);
-  const auto xy_bl = corners(1, -l, l, l);
-  const auto xy_tl = corners(-l, -l, l, l);
-  const auto xy_br = corners(1, 1, l, l);
-  auto sum = [](const int32_t* p, const std::array<int, 4>& o) { return p[o[3]] - p[o[1]] - p[o[2]] + p[o[0]]; };
+inline int box_sum(const int32_t* p, const std::array<int, 4>& o) { return p[o[3]] - p[o[1]] - p[o[2]] + p[o[0]]; }
 
+/// Hessian determinant and trace (Dxx + Dyy) at n consecutive pixels starting at integral
+/// pointer p. Unit stride with the offsets hoisted into locals, so the compiler vectorises it
+/// (SSE2 in the baseline build, AVX2 in the clone below). No FMA is enabled in either build,
+/// so both give bit-identical results to the per-sample reference in compute_layer_reference.
+__attribute__((always_inline)) inline void hessian_row_body(const int32_t* __restrict p, int n,
+                                                            const HessianBoxes& o, float norm,
+                                                            float* __restrict det, float* __restrict trace) {
+  const int a0 = o.xx_outer[0], a1 = o.xx_outer[1], a2 = o.xx_outer[2], a3 = o.xx_outer[3];
+  const int b0 = o.xx_inner[0], b1 = o.xx_inner[1], b2 = o.xx_inner[2], b3 = o.xx_inner[3];
+  const int c0 = o.yy_outer[0], c1 = o.yy_outer[1], c2 = o.yy_outer[2], c3 = o.yy_outer[3];
+  const int d0 = o.yy_inner[0], d1 = o.yy_inner[1], d2 = o.yy_inner[2], d3 = o.yy_inner[3];
+  const int e0 = o.xy_tr[0], e1 = o.xy_tr[1], e2 = o.xy_tr[2], e3 = o.xy_tr[3];
+  const int f0 = o.xy_bl[0], f1 = o.xy_bl[1], f2 = o.xy_bl[2], f3 = o.xy_bl[3];
+  const int g0 = o.xy_tl[0], g1 = o.xy_tl[1], g2 = o.xy_tl[2], g3 = o.xy_tl[3];
+  const int h0 = o.xy_br[0], h1 = o.xy_br[1], h2 = o.xy_br[2], h3 = o.xy_br[3];
+  for (int k = 0; k < n; ++k) {
+    const int32_t* q = p + k;
+    const int sxx = (q[a3] - q[a1] - q[a2] + q[a0]) - 3 * (q[b3] - q[b1] - q[b2] + q[b0]);
+    const int syy = (q[c3] - q[c1] - q[c2] + q[c0]) - 3 * (q[d3] - q[d1] - q[d2] + q[d0]);
+    const int sxy = (q[e3] - q[e1] - q[e2] + q[e0]) + (q[f3] - q[f1] - q[f2] + q[f0]) -
+                    (q[g3] - q[g1] - q[g2] + q[g0]) - (q[h3] - q[h1] - q[h2] + q[h0]);
+    const float dxx = float(sxx) * norm, dyy = float(syy) * norm, dxy = float(sxy) * norm;
+    det[k] = dxx * dyy - 0.81f * dxy * dxy;
+    trace[k] = dxx + dyy;
+  }
+}
+
+using HessianRowFn = void (*)(const int32_t*, int, const HessianBoxes&, float, float*, float*);
+void hessian_row_baseline(const int32_t* p, int n, const HessianBoxes& o, float norm, float* det, float* trace) {
+  hessian_row_body(p, n, o, norm, det, trace);
+}
+#if defined(__x86_64__) || defined(__i386__)
+__attribute__((target("avx2"))) void hessian_row_avx2(const int32_t* p, int n, const HessianBoxes& o, float norm,
+                                                      float* det, float* trace) {
+  hessian_row_body(p, n, o, norm, det, trace);
+}
+#endif
+
+/// The response kernel in use: "avx2" / "sse2" / "generic" row kernels, or "scalar" = the
+/// per-sample reference loop (the benchmark baseline; KESTREL_SIMD=scalar selects it).
+struct ResponseKernel {
+  HessianRowFn row = nullptr;  // null = reference loop
+  const char* name = "scalar";
+  static ResponseKernel best(bool honour_env) {
+    ResponseKernel k;
+    const char* env = std::getenv("KESTREL_SIMD");
+    if (honour_env && env && std::string(env) == "scalar") return k;
+#if defined(__x86_64__) || defined(__i386__)
+    if (__builtin_cpu_supports("avx2")) return {hessian_row_avx2, "avx2"};
+#endif
+#if defined(__SSE2__)
+    return {hessian_row_baseline, "sse2"};
+#else
+    return {hessian_row_baseline, "generic"};
+#endif
+  }
+};
+ResponseKernel& response_kernel() {
+  static ResponseKernel k = ResponseKernel::best(true);
+  return k;
+}
+
+/// A response layer read on a coarser grid of step st (a multiple of the layer's step).
+struct LayerView {
+  const float* response;
+  const uint8_t* laplacian;
+  int width, ratio;
+  LayerView(const ResponseLayer& l, int st)
+      : response(l.response.data()), laplacian(l.laplacian.data()), width(l.width), ratio(st / l.step) {}
+  size_t index(int r, int c) const { return size_t(r * ratio) * size_t(width) + size_t(c * ratio); }
+  float at(int r, int c) const { return response[index(r, c)]; }
+  int laplacian_at(int r, int c) const { return laplacian[index(r, c)]; }
+};
+
+void compute_layer_reference(const Integral& I, const HessianBoxes& o, float norm, ResponseLayer& layer) {
+  const int b = (layer.filter - 1) / 2, step = layer.step, s = I.stride;
   for (int iy = 0; iy < layer.height; ++iy) {
     const int r = iy * step;
     if (r < b || r + b + 1 > I.rows) continue;
     float* out = &layer.response[size_t(iy) * layer.width];
     uint8_t* lap = &layer.laplacian[size_t(iy) * layer.width];
-    const int ix_begin = (b + step - 1) / step;
-    for (int ix = ix_begin; ix < layer.width; ++ix) {
+    for (int ix = (b + step - 1) / step; ix < layer.width; ++ix) {
       const int c = ix * step;
       if (c + b + 1 > I.cols) break;
       const int32_t* p = I.data + r * s + c;
-      const float dxx = float(sum(p, xx_outer) - 3 * sum(p, xx_inner)) * norm;
-      const float dyy = float(sum(p, yy_outer) - 3 * sum(p, yy_inner)) * norm;
-      const float dxy = float(sum(p, xy_tr) + sum(p, xy_bl) - sum(p, xy_tl) - sum(p, xy_br)) * norm;
+      const float dxx = float(box_sum(p, o.xx_outer) - 3 * box_sum(p, o.xx_inner)) * norm;
+      const float dyy = float(box_sum(p, o.yy_outer) - 3 * box_sum(p, o.yy_inner)) * norm;
+      const float dxy = float(box_sum(p, o.xy_tr) + box_sum(p, o.xy_bl) - box_sum(p, o.xy_tl) - box_sum(p, o.xy_br)) * norm;
       out[ix] = dxx * dyy - 0.81f * dxy * dxy;
       lap[ix] = (dxx + dyy) >= 0.f ? 1 : 0;
+    }
+  }
+}
+
+void compute_layer(const Integral& I, ResponseLayer& layer) {
+  const int L = layer.filter, b = (L - 1) / 2, step = layer.step;
+  layer.width = I.cols / step;
+  layer.height = I.rows / step;
+  layer.response.assign(size_t(layer.width) * layer.height, 0.f);
+  layer.laplacian.assign(size_t(layer.width) * layer.height, 0);
+  const float norm = 1.f / (255.f * float(L) * float(L));
+  const HessianBoxes o(L, I.stride);
+  const HessianRowFn row = response_kernel().row;
+  // The row kernel evaluates every pixel of a row; for step 2 that is twice the samples but
+  // unit-stride and vectorised, which wins. Coarser layers are cheap and keep the reference loop.
+  if (!row || step > 2) {
+    compute_layer_reference(I, o, norm, layer);
+    return;
+  }
+  const int ix_begin = (b + step - 1) / step;
+  const int ix_end = std::min(layer.width, (I.cols - b - 1) / step + 1);  // c + b + 1 <= cols
+  if (ix_end <= ix_begin) return;
+  const int c_begin = ix_begin * step, n = (ix_end - 1) * step - c_begin + 1;
+  std::vector<float> det(static_cast<size_t>(n)), trace(static_cast<size_t>(n));
+  for (int iy = 0; iy < layer.height; ++iy) {
+    const int r = iy * step;
+    if (r < b || r + b + 1 > I.rows) continue;
+    row(I.data + r * I.stride + c_begin, n, o, norm, det.data(), trace.data());
+    float* out = &layer.response[size_t(iy) * layer.width];
+    uint8_t* lap = &layer.laplacian[size_t(iy) * layer.width];
+    for (int ix = ix_begin; ix < ix_end; ++ix) {
+      const int k = ix * step - c_begin;
+      out[ix] = det[size_t(k)];
+      lap[ix] = trace[size_t(k)] >= 0.f ? 1 : 0;
     }
   }
 }
@@ -204,6 +315,19 @@ float dominant_orientation(const Integral& I, const cv::KeyPoint& kp) {
   return best_angle;
 }
 
+/// Adds one Haar sample (rx, ry along the keypoint axes) to its subregion's sums.
+inline void accumulate(float* bin, float rx, float ry, bool extended) {
+  if (!extended) {
+    bin[0] += rx;
+    bin[1] += std::fabs(rx);
+    bin[2] += ry;
+    bin[3] += std::fabs(ry);
+  } else {
+    if (ry >= 0) { bin[0] += rx; bin[1] += std::fabs(rx); } else { bin[2] += rx; bin[3] += std::fabs(rx); }
+    if (rx >= 0) { bin[4] += ry; bin[5] += std::fabs(ry); } else { bin[6] += ry; bin[7] += std::fabs(ry); }
+  }
+}
+
 void describe(const Integral& I, const cv::KeyPoint& kp, bool extended, float* out) {
   const float s = kp.size * 1.2f / 9.f;
   const float theta = kp.angle * float(kPi / 180.0);
@@ -215,26 +339,35 @@ void describe(const Integral& I, const cv::KeyPoint& kp, bool extended, float* o
   const auto& w = tables().descriptor;
   const int dims = extended ? 8 : 4;
   std::fill(out, out + 16 * dims, 0.f);
-  for (int i = 0; i < 20; ++i) {      // along the keypoint's x axis
-    const float u = (i - 9.5f) * s;
-    for (int j = 0; j < 20; ++j) {    // along the keypoint's y axis
-      const float v = (j - 9.5f) * s;
-      const int x = round_int(kp.pt.x + u * co - v * si);
-      const int y = round_int(kp.pt.y + u * si + v * co);
-      float dx, dy;
-      I.haar(x, y, haar, inside, &dx, &dy);
-      const float g = w[i * 20 + j];
-      const float rx = g * (dx * co + dy * si);    // response along the keypoint x axis
-      const float ry = g * (-dx * si + dy * co);   // along the keypoint y axis
-      float* bin = out + ((j / 5) * 4 + (i / 5)) * dims;
-      if (!extended) {
-        bin[0] += rx;
-        bin[1] += std::fabs(rx);
-        bin[2] += ry;
-        bin[3] += std::fabs(ry);
-      } else {
-        if (ry >= 0) { bin[0] += rx; bin[1] += std::fabs(rx); } else { bin[2] += rx; bin[3] += std::fabs(rx); }
-        if (rx >= 0) { bin[4] += ry; bin[5] += std::fabs(ry); } else { bin[6] += ry; bin[7] += std::fabs(ry); }
+  if (theta == 0.f && inside) {
+    // Upright (U-SURF) keypoints: the grid is axis-aligned, so its columns and rows are
+    // rounded once and the wavelets index the integral rows directly. Same samples and the
+    // same summation order as the general loop with cos = 1, sin = 0: identical descriptors.
+    std::array<int, 20> xs;
+    std::array<const int32_t*, 20> rows;
+    for (int k = 0; k < 20; ++k) {
+      xs[k] = round_int(kp.pt.x + (k - 9.5f) * s);
+      rows[k] = I.data + round_int(kp.pt.y + (k - 9.5f) * s) * I.stride;
+    }
+    for (int i = 0; i < 20; ++i)
+      for (int j = 0; j < 20; ++j) {
+        float dx, dy;
+        I.haar_inside(rows[j] + xs[i], haar / 2, &dx, &dy);
+        const float g = w[i * 20 + j];
+        accumulate(out + ((j / 5) * 4 + (i / 5)) * dims, g * dx, g * dy, extended);
+      }
+  } else {
+    for (int i = 0; i < 20; ++i) {    // along the keypoint's x axis
+      const float u = (i - 9.5f) * s;
+      for (int j = 0; j < 20; ++j) {  // along the keypoint's y axis
+        const float v = (j - 9.5f) * s;
+        const int x = round_int(kp.pt.x + u * co - v * si);
+        const int y = round_int(kp.pt.y + u * si + v * co);
+        float dx, dy;
+        I.haar(x, y, haar, inside, &dx, &dy);
+        const float g = w[i * 20 + j];
+        accumulate(out + ((j / 5) * 4 + (i / 5)) * dims, g * (dx * co + dy * si), g * (-dx * si + dy * co),
+                   extended);
       }
     }
   }
@@ -321,34 +454,35 @@ std::vector<cv::KeyPoint> Surf::detect_prepared() {
       if (fb == layers.end() || fm == layers.end() || ft == layers.end()) continue;
       const ResponseLayer &b = fb->second, &m = fm->second, &t = ft->second;
       const int st = t.step;
+      // Sample (r, c) of the top layer's grid, i.e. image (r * st, c * st), read from each
+      // layer by integer index: the finer layers' steps divide st (powers of two of the same
+      // initial step), so no per-access division is needed.
+      const LayerView B(b, st), Mv(m, st), T(t, st);
       const int border = (t.filter + 1) / (2 * st) + 1;
       for (int r = border; r < t.height - border; ++r) {
         for (int c = border; c < t.width - border; ++c) {
-          const int y = r * st, x = c * st;
-          const float v = m.at_image(y, x);
+          const float v = Mv.at(r, c);
           if (v < threshold) continue;
           bool is_max = true;
           for (int dr = -1; dr <= 1 && is_max; ++dr)
             for (int dc = -1; dc <= 1; ++dc) {
-              const int yy = y + dr * st, xx = x + dc * st;
-              if (t.at_image(yy, xx) >= v || b.at_image(yy, xx) >= v ||
-                  ((dr || dc) && m.at_image(yy, xx) >= v)) {
+              if (T.at(r + dr, c + dc) >= v || B.at(r + dr, c + dc) >= v || ((dr || dc) && Mv.at(r + dr, c + dc) >= v)) {
                 is_max = false;
                 break;
               }
             }
           if (!is_max) continue;
           // Quadratic fit in (x, y, scale) on the top layer's sampling grid.
-          auto M = [&](int dr, int dc) { return double(m.at_image(y + dr * st, x + dc * st)); };
-          auto T = [&](int dr, int dc) { return double(t.at_image(y + dr * st, x + dc * st)); };
-          auto B = [&](int dr, int dc) { return double(b.at_image(y + dr * st, x + dc * st)); };
+          auto M = [&](int dr, int dc) { return double(Mv.at(r + dr, c + dc)); };
+          auto Tp = [&](int dr, int dc) { return double(T.at(r + dr, c + dc)); };
+          auto Bm = [&](int dr, int dc) { return double(B.at(r + dr, c + dc)); };
           const double vv = v;
-          const double gx = (M(0, 1) - M(0, -1)) / 2, gy = (M(1, 0) - M(-1, 0)) / 2, gs = (T(0, 0) - B(0, 0)) / 2;
+          const double gx = (M(0, 1) - M(0, -1)) / 2, gy = (M(1, 0) - M(-1, 0)) / 2, gs = (Tp(0, 0) - Bm(0, 0)) / 2;
           const double hxx = M(0, 1) + M(0, -1) - 2 * vv, hyy = M(1, 0) + M(-1, 0) - 2 * vv;
-          const double hss = T(0, 0) + B(0, 0) - 2 * vv;
+          const double hss = Tp(0, 0) + Bm(0, 0) - 2 * vv;
           const double hxy = (M(1, 1) - M(1, -1) - M(-1, 1) + M(-1, -1)) / 4;
-          const double hxs = (T(0, 1) - T(0, -1) - B(0, 1) + B(0, -1)) / 4;
-          const double hys = (T(1, 0) - T(-1, 0) - B(1, 0) + B(-1, 0)) / 4;
+          const double hxs = (Tp(0, 1) - Tp(0, -1) - Bm(0, 1) + Bm(0, -1)) / 4;
+          const double hys = (Tp(1, 0) - Tp(-1, 0) - Bm(1, 0) + Bm(-1, 0)) / 4;
           cv::Matx33d H(hxx, hxy, hxs, hxy, hyy, hys, hxs, hys, hss);
           cv::Vec3d g(gx, gy, gs), off;
           if (!cv::solve(H, -g, off, cv::DECOMP_LU)) continue;
@@ -357,7 +491,7 @@ std::vector<cv::KeyPoint> Surf::detect_prepared() {
           if (std::fabs(off[0]) > 1.0 || std::fabs(off[1]) > 1.0 || std::fabs(off[2]) > 1.0) continue;
           const float size = float(m.filter + off[2] * (m.filter - b.filter));
           cv::KeyPoint kp(cv::Point2f(float((c + off[0]) * st), float((r + off[1]) * st)), size, 0.f, v, o);
-          kp.class_id = m.laplacian[(y / m.step) * m.width + (x / m.step)];
+          kp.class_id = Mv.laplacian_at(r, c);
           keypoints.push_back(kp);
         }
       }
@@ -413,6 +547,16 @@ void Surf::detect_and_compute(const cv::Mat& gray, std::vector<cv::KeyPoint>& ke
   prepare(gray);
   keypoints = detect_prepared();
   compute_prepared(keypoints, descriptors);
+}
+
+std::string surf_simd_path() { return response_kernel().name; }
+
+void set_surf_simd_enabled(bool enabled) {
+  if (enabled) {
+    response_kernel() = ResponseKernel::best(false);
+  } else {
+    response_kernel() = ResponseKernel{};
+  }
 }
 
 }  // namespace kestrel::features

@@ -201,6 +201,35 @@ TEST(Surf, ExtendedUprightAndThreadsAgree) {
   for (const auto& k : k3) EXPECT_EQ(k.angle, 0.f);
 }
 
+TEST(Surf, SimdResponsesEqualTheScalarReference) {
+  if (!have("middlebury/cones/left.tif")) GTEST_SKIP() << "cones missing";
+  const cv::Mat img = load_gray("middlebury/cones/left.tif");
+  std::printf("SURF response kernel: %s\n", kf::surf_simd_path().c_str());
+  for (const bool upright : {false, true}) {
+    for (const bool extended : {false, true}) {
+      kf::SurfOptions o;
+      o.upright = upright;
+      o.extended = extended;
+      kf::Surf surf(o);
+      std::vector<cv::KeyPoint> ks, kv;
+      cv::Mat ds, dv;
+      kf::set_surf_simd_enabled(false);
+      surf.detect_and_compute(img, ks, ds);
+      kf::set_surf_simd_enabled(true);
+      surf.detect_and_compute(img, kv, dv);
+      ASSERT_GT(ks.size(), 100u);
+      ASSERT_EQ(ks.size(), kv.size()) << "upright " << upright << " extended " << extended;
+      for (size_t i = 0; i < ks.size(); ++i) {
+        EXPECT_EQ(ks[i].pt, kv[i].pt);
+        EXPECT_EQ(ks[i].size, kv[i].size);
+        EXPECT_EQ(ks[i].response, kv[i].response);
+        EXPECT_EQ(ks[i].class_id, kv[i].class_id);
+      }
+      EXPECT_EQ(cv::norm(ds, dv, cv::NORM_INF), 0.0);
+    }
+  }
+}
+
 TEST(Surf, ThresholdAndMaxFeaturesControlCount) {
   if (!have("middlebury/cones/left.tif")) GTEST_SKIP() << "cones missing";
   const cv::Mat img = load_gray("middlebury/cones/left.tif");

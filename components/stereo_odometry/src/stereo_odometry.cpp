@@ -137,6 +137,52 @@ void StereoOdometry::reset() {
   kalman_.reset();
 }
 
+size_t StereoOdometry::track(const Frame& frame, const Eigen::Isometry3d& prior, double radius,
+                             std::vector<std::pair<int, int>>* pairs, MotionEstimate* est, OdometryTimings* timings) {
+  // ---- temporal matching L_{t-1} -> L_t around the positions predicted by `prior`
+  auto t0 = Clock::now();
+  std::vector<cv::Point2f> predicted(previous_->points.size());
+  Eigen::Vector4d uv;
+  for (size_t i = 0; i < predicted.size(); ++i) {
+    if (project_stereo(camera_, prior, previous_->points[i], &uv))
+      predicted[i] = cv::Point2f(float(uv[0]), float(uv[1]));
+    else
+      predicted[i] = cv::Point2f(NAN, NAN);
+  }
+  const auto temporal = features::match_in_window(previous_->left, frame.left, predicted, radius, options_.temporal);
+  // ---- close the circle: R_t must match back to R_{t-1} of the same stereo point
+  std::vector<int> cur_rows;
+  std::vector<cv::Point2f> partner;
+  for (const auto& m : temporal) {
+    cur_rows.push_back(m.train);
+    partner.push_back(previous_->right.keypoints[m.query].pt);
+  }
+  const features::FeatureSet cur_right = select_rows(frame.right, cur_rows);
+  features::MatchOptions co;
+  co.ratio = options_.circle_ratio;
+  co.mutual = false;
+  const auto back = features::match_in_window(cur_right, previous_->right, partner, options_.circle_radius_px, co);
+  std::vector<int> back_of(cur_rows.size(), -1);
+  for (const auto& b : back) back_of[b.query] = b.train;
+  pairs->clear();
+  for (size_t k = 0; k < temporal.size(); ++k)
+    if (back_of[k] == temporal[k].query) pairs->emplace_back(temporal[k].query, temporal[k].train);
+  timings->match_ms += ms_since(t0);
+
+  // ---- motion
+  t0 = Clock::now();
+  std::vector<StereoCorrespondence> corr;
+  corr.reserve(pairs->size());
+  for (const auto& [i, j] : *pairs) {
+    const auto& kl = frame.left.keypoints[j].pt;
+    const auto& kr = frame.right.keypoints[j].pt;
+    corr.push_back({previous_->points[i], Eigen::Vector2d(kl.x, kl.y), Eigen::Vector2d(kr.x, kr.y)});
+  }
+  *est = estimator_.estimate(camera_, corr, prior);
+  timings->estimate_ms += ms_since(t0);
+  return corr.size();
+}
+
 OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const cv::Mat& right_in) {
   const auto t_start = Clock::now();
   if (!std::isfinite(t)) throw InputError("stereo frame", "t", "time is NaN/inf");
@@ -186,6 +232,7 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
   frame->right = select_rows(fr, ri);
   frame->track_ids.assign(frame->points.size(), -1);
   r.stereo_matches = int(frame->points.size());
+  r.timings.match_ms = ms_since(t0);  // track() adds the temporal and circular matching
 
   // ---- motion prior from the filter (camera frame)
   const Eigen::Isometry3d T_cam_base = options_.T_base_camera.inverse();
@@ -200,60 +247,34 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
   MotionEstimate est;
   std::vector<std::pair<int, int>> pairs;  // (prev row, cur row)
   if (previous_) {
-    // ---- temporal matching L_{t-1} -> L_t around the predicted positions
-    std::vector<cv::Point2f> predicted(previous_->points.size());
-    Eigen::Vector4d uv;
-    for (size_t i = 0; i < predicted.size(); ++i) {
-      if (project_stereo(camera_, prior, previous_->points[i], &uv))
-        predicted[i] = cv::Point2f(float(uv[0]), float(uv[1]));
-      else
-        predicted[i] = cv::Point2f(NAN, NAN);
-    }
     const double radius = options_.search_radius_px * (lost_ ? 2.0 : 1.0);
-    const auto temporal = features::match_in_window(previous_->left, frame->left, predicted, radius, options_.temporal);
-    // ---- close the circle: R_t must match back to R_{t-1} of the same stereo point
-    std::vector<int> cur_rows;
-    std::vector<cv::Point2f> partner;
-    for (const auto& m : temporal) {
-      cur_rows.push_back(m.train);
-      partner.push_back(previous_->right.keypoints[m.query].pt);
+    size_t num_corr = track(*frame, prior, radius, &pairs, &est, &r.timings);
+    if ((!est.success || est.num_inliers < options_.min_inliers) && !prior.isApprox(Eigen::Isometry3d::Identity())) {
+      // The constant-acceleration prior extrapolates the last motion; when the motion changes
+      // abruptly (a multirotor reversing its yaw rate within one frame moves the image by 2 x
+      // 0.08 rad x fx ~ 70 px against the prediction) the true matches fall outside the window.
+      // Retry from "no motion" with a window wide enough for either direction before giving up.
+      std::vector<std::pair<int, int>> pairs2;
+      MotionEstimate est2;
+      const size_t num2 = track(*frame, Eigen::Isometry3d::Identity(), 2.0 * radius, &pairs2, &est2, &r.timings);
+      if (est2.success && est2.num_inliers > est.num_inliers) {
+        pairs.swap(pairs2);
+        est = est2;
+        num_corr = num2;
+        r.retried = true;
+      }
     }
-    const features::FeatureSet cur_right = select_rows(frame->right, cur_rows);
-    features::MatchOptions co;
-    co.ratio = options_.circle_ratio;
-    co.mutual = false;
-    const auto back = features::match_in_window(cur_right, previous_->right, partner, options_.circle_radius_px, co);
-    std::vector<int> back_of(cur_rows.size(), -1);
-    for (const auto& b : back) back_of[b.query] = b.train;
-    for (size_t k = 0; k < temporal.size(); ++k)
-      if (back_of[k] == temporal[k].query) pairs.emplace_back(temporal[k].query, temporal[k].train);
     r.temporal_matches = int(pairs.size());
-    r.timings.match_ms = ms_since(t0);
-
-    // ---- motion
-    t0 = Clock::now();
-    std::vector<StereoCorrespondence> corr;
-    corr.reserve(pairs.size());
-    for (const auto& [i, j] : pairs) {
-      const auto& kl = frame->left.keypoints[j].pt;
-      const auto& kr = frame->right.keypoints[j].pt;
-      corr.push_back({previous_->points[i], Eigen::Vector2d(kl.x, kl.y), Eigen::Vector2d(kr.x, kr.y)});
-    }
-    est = estimator_.estimate(camera_, corr, prior);
-    r.timings.estimate_ms = ms_since(t0);
     r.inliers = est.num_inliers;
     r.rms_px = est.rms_px;
     if (!est.success || est.num_inliers < options_.min_inliers) {
-      r.status_reason = "too few inliers (" + std::to_string(est.num_inliers) + " of " +
-                        std::to_string(corr.size()) + " circular matches, need " +
-                        std::to_string(options_.min_inliers) + ")";
+      r.status_reason = "too few inliers (" + std::to_string(est.num_inliers) + " of " + std::to_string(num_corr) +
+                        " circular matches, need " + std::to_string(options_.min_inliers) + ")";
     } else if (dt > 0 && est.T_cur_prev.translation().norm() / dt > options_.max_speed_mps) {
       r.status_reason = "implausible motion (" + std::to_string(est.T_cur_prev.translation().norm() / dt) + " m/s)";
     } else {
       motion_ok = true;
     }
-  } else {
-    r.timings.match_ms = ms_since(t0);
   }
 
   const bool first = !previous_ && !have_time_;

@@ -292,6 +292,13 @@ int run_bench(const std::vector<std::string>& argv) {
     o.threads = 1;
     o.upright = true;
     time_it("kestrel U-SURF-64 (1 thread)", surf_run(o));
+    // Same-run baseline of the SIMD response kernel: the scalar reference loop (bit-identical).
+    kf::set_surf_simd_enabled(false);
+    o.upright = false;
+    time_it("kestrel SURF-64 (1 thread, scalar responses)", surf_run(o));
+    o.upright = true;
+    time_it("kestrel U-SURF-64 (1 thread, scalar responses)", surf_run(o));
+    kf::set_surf_simd_enabled(true);
     o.upright = false;
     o.extended = true;
     time_it("kestrel SURF-128 (1 thread)", surf_run(o));
@@ -324,10 +331,11 @@ int run_bench(const std::vector<std::string>& argv) {
   time_it("brute-force L2 match 1000x1000 (scalar)", [&] { return int(kf::match_brute_force(a, b).size()); });
   kf::set_simd_enabled(true);
 
-  const double sift_ms = rows[4].median_ms, orb_ms = rows[5].median_ms;
+  const double sift_ms = rows[6].median_ms, orb_ms = rows[7].median_ms;
   nlohmann::json jr = nlohmann::json::array();
   std::ostringstream table;
-  table << "640x480 real frame, " << repeats << " repeats, medians; SIMD matching path: " << simd << "\n\n"
+  table << "640x480 real frame, " << repeats << " repeats, medians; SIMD matching path: " << simd
+        << "; SURF response kernel: " << kf::surf_simd_path() << "\n\n"
         << "| method | median wall ms | median thread-CPU ms | features | vs SIFT (wall) | vs ORB (wall) |\n"
         << "|---|---:|---:|---:|---:|---:|\n";
   char buf[256];
@@ -339,14 +347,14 @@ int run_bench(const std::vector<std::string>& argv) {
                   {"speedup_vs_sift", sift_ms / r.median_ms}, {"speedup_vs_orb", orb_ms / r.median_ms}});
   }
   const double surf_ms = rows[0].median_ms, surf_cpu_ms = rows[0].cpu_ms;
-  const double scalar_ratio = rows[7].median_ms / rows[6].median_ms;
+  const double scalar_ratio = rows[9].median_ms / rows[8].median_ms;
   table << "\nSURF-64 detect+describe, 1 thread: " << surf_ms << " ms wall, " << surf_cpu_ms << " ms CPU for "
         << rows[0].features << " features (target <= 15 ms: wall " << (surf_ms <= 15 ? "met" : "NOT met")
         << ", CPU " << (surf_cpu_ms <= 15 ? "met" : "NOT met") << "); SIMD matching " << scalar_ratio
         << "x faster than scalar\n";
   if (json) {
     std::cout << nlohmann::json{{"area", "features"}, {"image_size", {640, 480}}, {"repeats", repeats},
-                                {"simd", simd}, {"results", jr}, {"surf_ms", surf_ms}, {"surf_cpu_ms", surf_cpu_ms},
+                                {"simd", simd}, {"surf_kernel", kf::surf_simd_path()}, {"results", jr}, {"surf_ms", surf_ms}, {"surf_cpu_ms", surf_cpu_ms},
                                 {"surf_target_ms", 15.0}, {"surf_target_met", surf_ms <= 15}, {"surf_target_met_cpu", surf_cpu_ms <= 15},
                                 {"simd_speedup_vs_scalar", scalar_ratio}}
                      .dump(2)

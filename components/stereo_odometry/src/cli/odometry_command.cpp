@@ -14,6 +14,7 @@
 #include "kestrel/common/progress.h"
 #include "kestrel/common/trajectory_io.h"
 #include "kestrel/features/stereo_sequence.h"
+#include "kestrel/features/surf.h"
 #include "kestrel/stereo_odometry/stereo_odometry.h"
 #include "kestrel/stereo_odometry/trajectory_metrics.h"
 
@@ -49,6 +50,35 @@ vo::StereoOdometryOptions options_from_args(kestrel::cli::Args& args) {
   return o;
 }
 
+/// ATE, relative error over `segment_m` and the KITTI-style average of the relative errors
+/// over 1, 2, 3, 4 and 5 m segments, as JSON keys of `j`.
+void add_errors(const kestrel::Trajectory& est, const kestrel::Trajectory& gt, double segment_m, nlohmann::json* j) {
+  const auto ate = vo::absolute_trajectory_error(est, gt);
+  (*j)["ate"] = {{"pairs", ate.pairs},
+                 {"rmse_m", ate.rmse_m},
+                 {"max_m", ate.max_m},
+                 {"max_excursion_m", ate.max_excursion_m},
+                 {"estimate_travel_m", ate.estimate_travel_m},
+                 {"groundtruth_travel_m", ate.groundtruth_travel_m}};
+  const auto rte = vo::relative_translation_error(est, gt, segment_m);
+  (*j)["relative_error"] = {{"segment_m", segment_m},
+                            {"segments", rte.segments},
+                            {"translation_mean_percent", rte.mean_percent},
+                            {"translation_median_percent", rte.median_percent},
+                            {"rotation_deg_per_m", rte.rotation_deg_per_m}};
+  double t_sum = 0, r_sum = 0;
+  size_t count = 0;
+  for (int length = 1; length <= 5; ++length) {
+    const auto e = vo::relative_translation_error(est, gt, double(length));
+    t_sum += e.mean_percent * double(e.segments);
+    r_sum += e.rotation_deg_per_m * double(e.segments);
+    count += e.segments;
+  }
+  (*j)["relative_error_1_to_5m"] = {{"segments", count},
+                                    {"translation_mean_percent", count ? t_sum / double(count) : 0.0},
+                                    {"rotation_deg_per_m", count ? r_sum / double(count) : 0.0}};
+}
+
 int run_odometry(const std::vector<std::string>& argv) {
   kestrel::cli::Args args(argv, {"json", "camera-base"});
   const std::string dataset = args.require("dataset");
@@ -79,7 +109,7 @@ int run_odometry(const std::vector<std::string>& argv) {
     stats << "t,status,keyframe,features_left,features_right,stereo_matches,temporal_matches,inliers,rms_px,"
              "detect_ms,describe_ms,match_ms,estimate_ms,total_ms,x,y,z,vx,vy,vz,wx,wy,wz\n";
   }
-  int resets = 0, lost = 0, keyframes = 0;
+  int resets = 0, lost = 0, keyframes = 0, retried = 0;
   std::vector<double> vo_ms;
   kestrel::Progress progress("odometry", n, json);
   const auto wall0 = std::chrono::steady_clock::now();
@@ -89,6 +119,7 @@ int run_odometry(const std::vector<std::string>& argv) {
     vo_ms.push_back(r.timings.total_ms);
     resets += r.status == vo::TrackingStatus::kReset;
     lost += r.status == vo::TrackingStatus::kLost;
+    retried += r.retried;
     keyframes += r.is_keyframe;
     trajectory.push_back({f.t, r.T_odom_base});
     if (stats) {
@@ -116,6 +147,7 @@ int run_odometry(const std::vector<std::string>& argv) {
                    {"frames", n},
                    {"lost", lost},
                    {"resets", resets},
+                   {"retried_from_zero_motion", retried},
                    {"keyframes", keyframes},
                    {"vo_ms_median", median(vo_ms)},
                    {"wall_s_including_io_and_rectification", wall_s},
@@ -125,19 +157,7 @@ int run_odometry(const std::vector<std::string>& argv) {
   j["end_to_start_m"] = (last - first_p).norm();
   if (!gt_path.empty()) {
     const auto gt = kestrel::read_trajectory(gt_path, kestrel::TrajectoryFormat::kTum);
-    const auto ate = vo::absolute_trajectory_error(trajectory, gt);
-    j["ate"] = {{"pairs", ate.pairs},
-                {"rmse_m", ate.rmse_m},
-                {"max_m", ate.max_m},
-                {"max_excursion_m", ate.max_excursion_m},
-                {"estimate_travel_m", ate.estimate_travel_m},
-                {"groundtruth_travel_m", ate.groundtruth_travel_m}};
-    const auto rte = vo::relative_translation_error(trajectory, gt, segment_m);
-    j["relative_error"] = {{"segment_m", segment_m},
-                           {"segments", rte.segments},
-                           {"translation_mean_percent", rte.mean_percent},
-                           {"translation_median_percent", rte.median_percent},
-                           {"rotation_deg_per_m", rte.rotation_deg_per_m}};
+    add_errors(trajectory, gt, segment_m, &j);
   }
   if (json) {
     std::cout << j.dump(2) << "\n";
@@ -156,12 +176,35 @@ int run_odometry(const std::vector<std::string>& argv) {
   return lost > 0 && size_t(lost) == n - 1 ? kestrel::cli::kFailure : kestrel::cli::kOk;
 }
 
+int run_eval(const std::vector<std::string>& argv) {
+  kestrel::cli::Args args(argv, {"json"});
+  const std::string est_path = args.require("est"), gt_path = args.require("gt");
+  const double segment_m = args.get_double("segment", 5.0);
+  const bool json = args.flag("json");
+  args.reject_unknown();
+  if (!(segment_m > 0)) throw kestrel::cli::UsageError("--segment must be > 0");
+  const auto est = kestrel::read_trajectory(est_path, kestrel::TrajectoryFormat::kTum);
+  const auto gt = kestrel::read_trajectory(gt_path, kestrel::TrajectoryFormat::kTum);
+  nlohmann::json j{{"est", est_path}, {"gt", gt_path}};
+  add_errors(est, gt, segment_m, &j);
+  if (json) {
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << "ATE (SE3-aligned) rmse " << j["ate"]["rmse_m"].get<double>() << " m; relative translation error over "
+              << segment_m << " m: mean " << j["relative_error"]["translation_mean_percent"].get<double>()
+              << " %, median " << j["relative_error"]["translation_median_percent"].get<double>() << " %, "
+              << j["relative_error"]["rotation_deg_per_m"].get<double>() << " deg/m; 1..5 m average "
+              << j["relative_error_1_to_5m"]["translation_mean_percent"].get<double>() << " %\n";
+  }
+  return kestrel::cli::kOk;
+}
+
 int run_bench(const std::vector<std::string>& argv) {
   kestrel::cli::Args args(argv, {"json"});
   const std::string dataset = args.get("dataset", "../shared/data/euroc-V1_01-micro");
   const long frames_wanted = args.get_int("frames", 60);
   const long repeats = args.get_int("repeats", 3);
-  const std::string methods = args.get("methods", "usurf,surf,orb");
+  const std::string methods = args.get("methods", "usurf,usurf:scalar,surf,orb");
   const bool json = args.flag("json");
   args.reject_unknown();
   if (repeats < 1 || frames_wanted < 3) throw kestrel::cli::UsageError("--repeats >= 1 and --frames >= 3");
@@ -197,7 +240,11 @@ int run_bench(const std::vector<std::string>& argv) {
   std::string method;
   while (std::getline(ms, method, ',')) {
     vo::StereoOdometryOptions o;
-    o.features.method = method;
+    // "<method>:scalar" = the same method with SURF's scalar reference response loop (the
+    // same-run baseline of the SIMD kernels; the results are bit-identical).
+    const bool scalar = method.size() > 7 && method.compare(method.size() - 7, 7, ":scalar") == 0;
+    o.features.method = scalar ? method.substr(0, method.size() - 7) : method;
+    kf::set_surf_simd_enabled(!scalar);
     std::vector<double> wall, cpu, det, des, mat, est, inl;
     for (long rep = 0; rep < repeats; ++rep) {
       vo::StereoOdometry odometry(calib, o);
@@ -227,8 +274,10 @@ int run_bench(const std::vector<std::string>& argv) {
                     {"estimate_ms", median(est)}, {"inliers", median(inl)}, {"target_60fps_wall", 1000 / w >= 60},
                     {"target_60fps_cpu", 1000 / c >= 60}});
   }
+  kf::set_surf_simd_enabled(true);
+  table << "\nSURF response kernel: " << kf::surf_simd_path() << "\n";
   if (json) {
-    std::cout << nlohmann::json{{"area", "odometry"}, {"image_size", {W, H}}, {"frames", n}, {"repeats", repeats},
+    std::cout << nlohmann::json{{"area", "odometry"}, {"surf_kernel", kf::surf_simd_path()}, {"image_size", {W, H}}, {"frames", n}, {"repeats", repeats},
                                 {"baseline", "libviso2 25 fps"}, {"results", rows}}
                      .dump(2)
               << "\n";
@@ -252,8 +301,17 @@ KESTREL_REGISTER_COMMAND(
     run_odometry);
 
 KESTREL_REGISTER_COMMAND(
+    "odometry eval", "ATE and relative errors of a VO trajectory against ground truth (both TUM)",
+    "kestrel odometry eval --est est.tum --gt gt.tum [--segment 5] [--json]\n"
+    "ATE RMSE after SE(3) Umeyama alignment; relative translation error (% of path) and rotation\n"
+    "error (deg/m) over --segment m of ground-truth path from every start pose (no alignment),\n"
+    "and the KITTI-style average over 1, 2, 3, 4 and 5 m segments (the numbers `odometry run\n"
+    "--groundtruth` prints), without running VO again.",
+    run_eval);
+KESTREL_REGISTER_COMMAND(
     "bench odometry", "Benchmark VO frames/s at 640x480 against libviso2's 25 fps",
-    "kestrel bench odometry [--dataset DIR] [--frames 60] [--repeats 3] [--methods usurf,surf,orb] [--json]\n"
+    "kestrel bench odometry [--dataset DIR] [--frames 60] [--repeats 3] [--methods usurf,usurf:scalar,surf,orb]\n"
+    "                       [--json]   (M:scalar = method M with SURF's scalar reference response loop)\n"
     "Runs StereoOdometry on real rectified EuRoC frames cropped to 640x480, one thread, no disparity;\n"
     "prints median wall and thread-CPU ms/frame, fps and the ratio to libviso2's 25 fps.",
     run_bench);

@@ -19,6 +19,7 @@
 
 #include <opencv2/core.hpp>
 
+#include <string>
 #include <vector>
 
 namespace kestrel::features {
@@ -73,5 +74,14 @@ class Surf {
   cv::Mat integral_;  // CV_32S, (rows+1) x (cols+1)
   int rows_ = 0, cols_ = 0;
 };
+
+/// Kernel computing the Hessian response rows: "avx2", "sse2" or "generic" (unit-stride row
+/// kernels, chosen at run time by CPU support) or "scalar" (the per-sample reference loop).
+/// All give bit-identical responses (no FMA, same operation order).
+std::string surf_simd_path();
+/// Benchmarks only: false forces the scalar reference loop (process-wide, not thread-safe),
+/// true restores the best kernel for this CPU. KESTREL_SIMD=scalar selects the reference at
+/// start-up.
+void set_surf_simd_enabled(bool enabled);
 
 }  // namespace kestrel::features

@@ -92,6 +92,9 @@ struct OdometryResult {
   TrackingStatus status = TrackingStatus::kOk;
   std::string status_reason;   ///< why lost/reset (empty when ok)
   bool is_keyframe = false;
+  /// The prior-guided matching failed and the frame was matched again from zero motion with
+  /// a doubled window (abrupt motion change); the result is from that second attempt.
+  bool retried = false;
   int features_left = 0, features_right = 0, stereo_matches = 0, temporal_matches = 0;
   int inliers = 0;
   double rms_px = 0;
@@ -132,6 +135,11 @@ class StereoOdometry {
 
  private:
   struct Frame;
+  /// Temporal matching of `frame` against previous_ in a window of `radius` px around the
+  /// projection through `prior`, the circular check, and RANSAC + LM. Adds to timings'
+  /// match/estimate; returns the number of circular matches.
+  size_t track(const Frame& frame, const Eigen::Isometry3d& prior, double radius,
+               std::vector<std::pair<int, int>>* pairs, MotionEstimate* est, OdometryTimings* timings);
   StereoCamera camera_;
   StereoCalibration calibration_;
   StereoOdometryOptions options_;

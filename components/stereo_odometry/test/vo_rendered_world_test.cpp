@@ -1,0 +1,59 @@
+// VO on frames rendered from a shipped world with the motion of the closed-loop mission's vehicle
+// (components/mission/src/vehicle.cpp): the yaw rate jumps between +-0.8 rad/s from one frame to the
+// next. four_trees' mission lost tracking in exactly this phase and kept the heading error ever after.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "kestrel/stereo_odometry/stereo_odometry.h"
+#include "kestrel/stereo_sim/renderer.h"
+#include "kestrel/stereo_sim/trajectory.h"
+#include "kestrel/stereo_sim/world.h"
+
+namespace {
+
+namespace so = kestrel::stereo_odometry;
+namespace sim = kestrel::sim;
+
+double yaw_of(const Eigen::Isometry3d& T) { return std::atan2(T.linear()(1, 0), T.linear()(0, 0)); }
+
+TEST(VoRenderedWorld, YawRateReversalsLikeTheMissionVehicleKeepTracking) {
+  const sim::World world = sim::World::load(sim::resolve_world_path("four_trees"));
+  const kestrel::StereoCalibration calib = sim::default_sim_calibration(640, 480);
+  sim::RenderOptions ro;
+  ro.threads = 1;
+  sim::StereoRenderer renderer(world, calib, ro);
+  so::StereoOdometry vo(calib, so::StereoOdometryOptions{});
+
+  // 10 Hz; yaw rate -0.8 rad/s for 0.5 s, +0.8 rad/s for 1.0 s, -0.8 rad/s for 0.5 s, while creeping
+  // forward at 0.3 m/s (the vehicle accelerates slowly at take-off).
+  const double dt = 0.1, rate = 0.8;
+  Eigen::Vector3d p = world.start();
+  double yaw = world.start_yaw();
+  const Eigen::Isometry3d T_start = sim::pose_from_xyz_ypr(p, yaw);
+  int lost = 0;
+  Eigen::Isometry3d T_true = T_start, T_est = Eigen::Isometry3d::Identity();
+  for (int k = 0; k <= 20; ++k) {
+    T_true = sim::pose_from_xyz_ypr(p, yaw);
+    const sim::StereoFrame f = renderer.render(T_true, k * dt);
+    const so::OdometryResult r = vo.process(k * dt, f.left, f.right);
+    if (r.status != so::TrackingStatus::kOk) {
+      ++lost;
+      std::printf("frame %d: %s (%s)\n", k, so::to_string(r.status), r.status_reason.c_str());
+    }
+    T_est = r.T_odom_base;
+    const double w = k < 5 ? -rate : (k < 15 ? rate : -rate);
+    yaw += w * dt;
+    p += 0.3 * dt * Eigen::Vector3d(std::cos(yaw), std::sin(yaw), 0.0);
+  }
+  const Eigen::Isometry3d T_rel = T_start.inverse() * T_true;
+  const double yaw_error_deg = std::abs(std::remainder(yaw_of(T_est) - yaw_of(T_rel), 2 * M_PI)) * 180 / M_PI;
+  const double position_error = (T_est.translation() - T_rel.translation()).norm();
+  std::printf("lost %d, yaw error %.3f deg, position error %.3f m over %.2f m\n", lost, yaw_error_deg,
+              position_error, T_rel.translation().norm());
+  EXPECT_EQ(lost, 0);
+  EXPECT_LT(yaw_error_deg, 1.0);
+  EXPECT_LT(position_error, 0.05);
+}
+
+}  // namespace
