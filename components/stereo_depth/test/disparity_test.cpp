@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <utility>
 
 #include "kestrel/common/error.h"
 #include "kestrel/stereo_depth/disparity.h"
@@ -155,16 +156,17 @@ TEST(Disparity, SimdEqualsScalarBitExactly) {
   cv::randu(noise, 0, 12);
   r += noise;
   for (const auto& m : kMethods) {
-    for (int min_d : {0, 5}) {
+    // Ranges: padded AVX2 lanes (16, 48), exact multiples of 32 (64), a minimum disparity.
+    for (const auto& [min_d, range] : {std::pair{0, 16}, std::pair{0, 48}, std::pair{0, 64}, std::pair{5, 48}}) {
       ks::DisparityOptions o = options_for(m);
       o.min_disparity = min_d;
-      o.max_disparity = min_d + 48;
+      o.max_disparity = min_d + range;
       const cv::Mat fast = ks::DisparityMatcher(o).compute(l, r);
       o.force_scalar = true;
       const cv::Mat slow = ks::DisparityMatcher(o).compute(l, r);
       ASSERT_EQ(fast.size(), slow.size());
       EXPECT_EQ(0, std::memcmp(fast.data, slow.data, fast.total() * sizeof(float)))
-          << m.name << " min_d " << min_d << " simd " << ks::DisparityMatcher(o).simd_path();
+          << m.name << " min_d " << min_d << " range " << range << " simd " << ks::DisparityMatcher(o).simd_path();
     }
   }
 }
