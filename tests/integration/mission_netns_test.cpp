@@ -29,7 +29,7 @@ std::string keep_processes(const std::string& text, const std::vector<std::strin
     size_t next = text.find("\n  - name: ", pos);
     const size_t end = next == std::string::npos ? text.size() : next + 1;
     const std::string block = text.substr(pos, end - pos);
-    const std::string name = block.substr(9, block.find('\n') - 9);
+    const std::string name = block.substr(10, block.find('\n') - 10);  // after "  - name: "
     if (std::find(keep.begin(), keep.end(), name) != keep.end()) out += block;
     pos = end;
   }
