@@ -9,3 +9,8 @@ if(TARGET kestrel_rt)
   target_link_libraries(kestrel PRIVATE kestrel_rt)
 endif()
 kestrel_warnings(kestrel)
+if(TARGET kestrel_security)
+  # `kestrel bench dds --secure` makes a throw-away key store.
+  target_link_libraries(kestrel PRIVATE kestrel_security)
+  target_compile_definitions(kestrel PRIVATE KESTREL_HAVE_SECURITY=1)
+endif()

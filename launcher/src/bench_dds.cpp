@@ -19,12 +19,16 @@
 #include <condition_variable>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <functional>
 #include <mutex>
 #include <regex>
 #include <thread>
 
 #include "kestrel/common/cli.h"
+#ifdef KESTREL_HAVE_SECURITY
+#include "kestrel/security/keystore.h"
+#endif
 #include "kestrel/common/log.h"
 #include "kestrel/rt/node.h"
 #include "kestrel/rt/process.h"
@@ -498,6 +502,97 @@ Round run_round(rt::Context& ctx, int domain, double duration, const std::functi
   return r;
 }
 
+#ifdef KESTREL_HAVE_SECURITY
+// The cost of DDS-Security: the same Kestrel two-process measurements on a plain participant
+// and on a participant with the `onboard` identity of a fresh key store (AES-GCM payload and
+// metadata, signed+encrypted discovery), run one after the other.
+struct SecureRow {
+  double rtt_us = 0, thr_per_s = 0, stereo_hz = 0;
+};
+
+SecureRow measure_two_process(rt::Context& ctx, int domain, double duration) {
+  SecureRow row;
+  {
+    Peer pong = start_peer("pong", kSmall, duration, domain);
+    row.rtt_us = median(kestrel_rtt(ctx, kSmall, duration, false));
+    finish_peer(pong, 10);
+  }
+  row.thr_per_s = kestrel_throughput(ctx, kSmall, duration, false, domain, kThroughputQos.batched(), nullptr);
+  row.stereo_hz = kestrel_throughput(ctx, kStereo, duration, false, domain, kThroughputQos, nullptr);
+  return row;
+}
+
+std::string base_config_from_env() {
+  const char* uri = std::getenv("CYCLONEDDS_URI");
+  std::string s = uri ? uri : "";
+  if (s.rfind("file://", 0) == 0) s = s.substr(7);
+  if (s.empty() || s.find(',') != std::string::npos || s.find('<') != std::string::npos)
+    throw cli::UsageError("--secure derives the secure config from the file in CYCLONEDDS_URI: run with "
+                          "CYCLONEDDS_URI=file://$PWD/config/cyclonedds/loopback.xml");
+  return s;
+}
+
+int run_secure_bench(rt::Context& plain, int domain, double duration, long repeat, bool json,
+                     const std::function<void(const char*)>& progress, const std::string& protection) {
+  security::KeystoreOptions ko;
+  ko.base_config_path = base_config_from_env();
+  ko.roles = security::select_roles("onboard");
+  ko.protection = security::parse_protection(protection);
+  ko.validity_days = 2;
+  ko.overwrite = true;
+  char tmpl[] = "/tmp/kestrel-bench-secure-XXXXXX";
+  if (!mkdtemp(tmpl)) throw std::runtime_error("mkdtemp failed");
+  const auto store = security::create_keystore(std::string(tmpl) + "/keys", ko);
+  const std::string secure_config = store.role_configs.front();
+
+  std::vector<SecureRow> plain_rows, secure_rows;
+  const std::string saved_uri = std::getenv("CYCLONEDDS_URI");
+  // Domains apart from the plain run's so secure and plain participants never meet.
+  const int secure_domain = domain + 5;
+  rt::ContextOptions so;
+  so.domain_id = secure_domain;
+  so.dds_config = secure_config;
+  rt::Context secure_ctx(so);
+  for (long i = 0; i < repeat; ++i) {
+    progress("kestrel two processes, plain participants");
+    plain_rows.push_back(measure_two_process(plain, domain, duration));
+    progress("kestrel two processes, DDS-Security (onboard identity)");
+    setenv("CYCLONEDDS_URI", ("file://" + secure_config).c_str(), 1);  // the peer inherits it
+    secure_rows.push_back(measure_two_process(secure_ctx, secure_domain, duration));
+    setenv("CYCLONEDDS_URI", saved_uri.c_str(), 1);
+  }
+  auto med = [](const std::vector<SecureRow>& rows, double SecureRow::*field) {
+    std::vector<double> v;
+    for (const auto& r : rows) v.push_back(r.*field);
+    return median(v);
+  };
+  const double p_rtt = med(plain_rows, &SecureRow::rtt_us), s_rtt = med(secure_rows, &SecureRow::rtt_us);
+  const double p_thr = med(plain_rows, &SecureRow::thr_per_s), s_thr = med(secure_rows, &SecureRow::thr_per_s);
+  const double p_st = med(plain_rows, &SecureRow::stereo_hz), s_st = med(secure_rows, &SecureRow::stereo_hz);
+  auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
+  nlohmann::json report = {
+      {"protection", protection},
+      {"repeat", repeat},
+      {"duration_s", duration},
+      {"rtt_1k_us", {{"plain", p_rtt}, {"secure", s_rtt}, {"ratio_secure_over_plain", ratio(s_rtt, p_rtt)}}},
+      {"throughput_1k_per_s", {{"plain", p_thr}, {"secure", s_thr}, {"ratio_secure_over_plain", ratio(s_thr, p_thr)}}},
+      {"stereo_frame_hz", {{"plain", p_st}, {"secure", s_st}, {"ratio_secure_over_plain", ratio(s_st, p_st)}}}};
+  std::error_code ec;
+  std::filesystem::remove_all(tmpl, ec);
+  if (json) {
+    std::printf("%s\n", report.dump(2).c_str());
+    return 0;
+  }
+  std::printf("DDS-Security cost (protection %s), Kestrel two processes, medians over %ld round(s) of %.1f s\n",
+              protection.c_str(), repeat, duration);
+  std::printf("                          plain        secure     secure/plain\n");
+  std::printf("RTT 1 KiB median (us) %9.1f  %12.1f  %10.2f\n", p_rtt, s_rtt, ratio(s_rtt, p_rtt));
+  std::printf("1 KiB samples/s       %9.0f  %12.0f  %10.2f\n", p_thr, s_thr, ratio(s_thr, p_thr));
+  std::printf("stereo frames/s       %9.1f  %12.1f  %10.2f\n", p_st, s_st, ratio(s_st, p_st));
+  return 0;
+}
+#endif
+
 // What each row measures, printed with the results so a reader can check like-for-like.
 nlohmann::json configurations() {
   const std::string small = std::to_string(ping_wire_bytes(kSmall)) + " B serialised";
@@ -522,8 +617,10 @@ nlohmann::json configurations() {
 
 int run_bench_dds(const std::vector<std::string>& argv) {
   rt::block_termination_signals();
-  cli::Args args(argv, {"json"});
+  cli::Args args(argv, {"json", "secure"});
   const bool json = args.flag("json");
+  const bool secure = args.flag("secure");
+  const std::string protection = args.get("protection", "encrypt");
   const double duration = args.get_double("duration", 3.0);
   const long repeat = args.get_int("repeat", 1);
   int domain = static_cast<int>(args.get_int("domain", -1));
@@ -542,6 +639,13 @@ int run_bench_dds(const std::vector<std::string>& argv) {
   rt::ContextOptions o;
   o.domain_id = domain;
   rt::Context ctx(o);
+  if (secure) {
+#ifdef KESTREL_HAVE_SECURITY
+    return run_secure_bench(ctx, domain, duration, repeat, json, progress, protection);
+#else
+    throw cli::UsageError("--secure needs the security component (components/security) in the build");
+#endif
+  }
   std::vector<Round> rounds;
   for (long i = 0; i < repeat; ++i) {
     if (!json && repeat > 1) std::fprintf(stderr, "bench dds: round %ld of %ld\n", i + 1, repeat);
@@ -645,9 +749,11 @@ int run_bench_dds(const std::vector<std::string>& argv) {
 }  // namespace kestrel::launch
 
 KESTREL_REGISTER_COMMAND("bench dds", "DDS latency/throughput through Kestrel vs raw ddsperf",
-                         "kestrel bench dds [--duration S] [--repeat N] [--domain N] [--json]\n"
+                         "kestrel bench dds [--duration S] [--repeat N] [--domain N] [--json] [--secure [--protection encrypt|sign|none]]\n"
+                         "--secure: Kestrel two-process RTT/throughput on plain vs DDS-Security participants (a fresh\n"
+                         "key store made like `kestrel security init`), secure/plain ratios.\n"
                          "Run with CYCLONEDDS_URI=file://$PWD/config/cyclonedds/loopback.xml for loopback numbers.\n"
-                         "Uses domains N..N+3 (N = --domain or $KESTREL_DOMAIN_ID or 42).",
+                         "Uses domains N..N+3, and N+5 with --secure (N = --domain or $KESTREL_DOMAIN_ID or 42).",
                          kestrel::launch::run_bench_dds);
 KESTREL_REGISTER_COMMAND("bench dds-peer", "(internal) peer process of `kestrel bench dds`",
                          "kestrel bench dds-peer --role pong|raw-pong|sink --duration S --domain N",
