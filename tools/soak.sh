@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Real-time soak test of the live pipeline (tests/soak, issue 11 item 4).
+#   tools/soak.sh [minutes]        default 10; BUILD=build-dir (default: build)
+# Builds the test and `kestrel` in $BUILD (one job), runs the ctest `soak_test` with
+# KESTREL_SOAK_MINUTES, and leaves the samples in $BUILD/soak/ (rss.csv, stats.csv,
+# minutes.csv, summary.json, launch.log). Exit code is ctest's.
+set -euo pipefail
+minutes="${1:-10}"
+build="${BUILD:-build}"
+if ! [[ "$minutes" =~ ^[0-9]+([.][0-9]+)?$ ]]; then
+  echo "soak.sh: minutes must be a positive number, got '$minutes'" >&2
+  exit 2
+fi
+# ctest's TIMEOUT for soak_test is 1500 s: warm start plus at most 20 minutes of soak.
+if awk -v m="$minutes" 'BEGIN { exit !(m <= 0 || m > 20) }'; then
+  echo "soak.sh: minutes must be in (0, 20], got $minutes" >&2
+  exit 2
+fi
+cd "$(dirname "$0")/.."
+if [[ ! -f "$build/build.ninja" && ! -f "$build/Makefile" ]]; then
+  echo "soak.sh: $build is not a configured build directory (set BUILD=...)" >&2
+  exit 2
+fi
+cmake --build "$build" -j1 --target soak_test kestrel
+KESTREL_SOAK_MINUTES="$minutes" ctest --test-dir "$build" -R '^soak_test$' --output-on-failure -V
