@@ -338,7 +338,10 @@ class VehicleSimComponent : public rt::Component {
       if (follower_.has_path()) ++stale_steps_;
       follower_.clear();
     }
-    const double dt = 1.0 / control_rate_hz_;
+    // Wall time actually elapsed: the runtime coalesces ticks a busy strand missed, so a fixed
+    // 1/rate step would let the simulated vehicle fall behind the real-time camera.
+    const double dt = last_tick_wall_ > 0 ? std::clamp(now - last_tick_wall_, 0.0, 0.2) : 1.0 / control_rate_hz_;
+    last_tick_wall_ = now;
     sim_time_ += dt;
     control(dt);
     score(vehicle_->position(), sim_time_);
@@ -501,7 +504,7 @@ class VehicleSimComponent : public rt::Component {
   int64_t held_pose_stamp_ns_ = -1;
   double held_until_ = 0, first_frame_settle_s_ = 1.0;
   int64_t frame_stamp_ns_ = -1, last_frame_stamp_ns_ = -1, first_stamp_ns_ = -1;
-  double frame_deadline_ = 0, sim_time_ = 0;
+  double frame_deadline_ = 0, sim_time_ = 0, last_tick_wall_ = 0;
   std::map<int64_t, double> frame_wall_;
   std::map<int64_t, Eigen::Vector3d> truth_by_stamp_;
 
