@@ -10,5 +10,8 @@ vehicle: {max_speed_mps: 2.0, max_accel_mps2: 2.0, max_yaw_rate_rps: 1.0, radius
 camera: {rate_hz: 10, width: 640, height: 480, max_disparity: 96}
 mapping: {resolution_m: 0.1, max_range_m: 7.0}
 planning: {safety_radius_m: 1.4, resolution_m: 0.2}
+# SLAM closes the loop when the camera sees the start again; the map is re-integrated at the
+# corrected keyframe poses.
+slam: {enabled: true, reintegrate_map: true}
 max_time_s: 240
 pass: {reach_goal: true, max_collisions: 0, min_clearance_m: 1.0}

@@ -8,8 +8,15 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
+#include <deque>
 #include <filesystem>
 #include <fstream>
+#include <future>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <thread>
 
 #include "kestrel/common/error.h"
 #include "kestrel/common/log.h"
@@ -17,6 +24,7 @@
 #include "kestrel/common/progress.h"
 #include "kestrel/common/trajectory_io.h"
 #include "kestrel/dstar_planner/octree_changes.h"
+#include "kestrel/graph_slam/graph_slam.h"
 #include "kestrel/dstar_planner/planner.h"
 #include "kestrel/octomap_mapper/map_render.h"
 #include "kestrel/octomap_mapper/mapper.h"
@@ -24,6 +32,8 @@
 #include "kestrel/stereo_odometry/stereo_odometry.h"
 #include "kestrel/stereo_sim/renderer.h"
 #include "kestrel/stereo_sim/world.h"
+// The VO -> SLAM keyframe glue shared with `kestrel slam run` and the graph_slam component.
+#include "../../graph_slam/src/vo_keyframe.h"
 
 namespace kestrel::mission {
 
@@ -73,12 +83,6 @@ std::vector<planning::CellChange> ground_truth_cells(const sim::World& world, do
           out.push_back(planning::CellChange::from_point(p, resolution, 1.0f));
       }
   return out;
-}
-
-double path_length(const std::vector<Eigen::Vector3d>& path) {
-  double l = 0;
-  for (size_t i = 1; i < path.size(); ++i) l += (path[i] - path[i - 1]).norm();
-  return l;
 }
 
 // Distance from p to the nearest obstacle at time t, the ground excluded.
@@ -197,6 +201,14 @@ MissionSpec MissionSpec::load(const std::string& path) {
   pl.reject_unknown();
   s.max_time_s = p.get_double("max_time_s", s.max_time_s, 1, 36000);
   s.pose_source = p.get_choice("pose_source", s.pose_source, {"odometry", "ground_truth"});
+  const Parameters sl = p.child("slam");
+  s.slam.enabled = sl.get_bool("enabled", s.slam.enabled);
+  s.slam.keyframe_translation_m = sl.get_double("keyframe_translation_m", s.slam.keyframe_translation_m, 0.05, 10);
+  s.slam.keyframe_rotation_deg = sl.get_double("keyframe_rotation_deg", s.slam.keyframe_rotation_deg, 1, 90);
+  s.slam.loop_threshold = sl.get_double("loop_threshold", s.slam.loop_threshold, 0.01, 0.99);
+  s.slam.min_inliers = static_cast<int>(sl.get_int("min_inliers", s.slam.min_inliers, 6, 1000));
+  s.slam.reintegrate_map = sl.get_bool("reintegrate_map", s.slam.reintegrate_map);
+  sl.reject_unknown();
   const Parameters pass = p.child("pass");
   s.pass.reach_goal = pass.get_bool("reach_goal", s.pass.reach_goal);
   s.pass.max_collisions = static_cast<int>(pass.get_int("max_collisions", s.pass.max_collisions, 0, 100000));
@@ -207,13 +219,16 @@ MissionSpec MissionSpec::load(const std::string& path) {
 }
 
 nlohmann::json MissionResult::to_json(const MissionSpec& spec) const {
-  std::vector<double> latency, depth, odom, map, plan;
+  std::vector<double> latency, depth, odom, slam_ms, map, plan, render, wait;
   for (const auto& s : steps) {
-    latency.push_back(s.pipeline_ms());
+    latency.push_back(s.end_to_end_ms);
     depth.push_back(s.depth_ms);
     odom.push_back(s.odometry_ms);
     map.push_back(s.mapping_ms);
     plan.push_back(s.planning_ms);
+    render.push_back(s.render_ms);
+    wait.push_back(s.wait_ms);
+    if (s.slam_ms > 0) slam_ms.push_back(s.slam_ms);  // keyframes only
   }
   auto stat = [](const std::vector<double>& v) {
     return nlohmann::json{{"median", percentile(v, 0.5)}, {"p95", percentile(v, 0.95)}};
@@ -236,18 +251,600 @@ nlohmann::json MissionResult::to_json(const MissionSpec& spec) const {
   j["tracking_lost_frames"] = tracking_lost;
   j["frames"] = steps.size();
   j["latency_ms"] = stat(latency);
-  j["stage_ms"] = {{"stereo_depth", stat(depth)}, {"odometry", stat(odom)}, {"mapping", stat(map)},
+  j["stage_ms"] = {{"render", stat(render)}, {"wait", stat(wait)},       {"stereo_depth", stat(depth)},
+                   {"odometry", stat(odom)},   {"slam_keyframe", stat(slam_ms)}, {"mapping", stat(map)},
                    {"planning", stat(plan)}};
+  j["slam"] = {{"enabled", slam.enabled},
+               {"nodes", slam.nodes},
+               {"loops_accepted", slam.loops_accepted},
+               {"loops_rejected", slam.loops_rejected},
+               {"map_rebuilds", slam.map_rebuilds},
+               {"ate_vo_rmse_m", slam.ate_vo_rmse_m},
+               {"ate_slam_rmse_m", slam.ate_slam_rmse_m},
+               {"ate_keyframes_rmse_m", slam.ate_keyframes_rmse_m}};
+  if (realtime.enabled)
+    j["realtime"] = {{"camera_rate_hz", realtime.camera_rate_hz},
+                     {"frames_expected", realtime.frames_expected},
+                     {"frames_rendered", realtime.frames_rendered},
+                     {"frames_processed", realtime.frames_processed},
+                     {"frames_dropped", realtime.frames_dropped},
+                     {"kept_up", realtime.kept_up},
+                     {"stale_hover_s", realtime.stale_hover_s}};
   j["wall_time_s"] = wall_time_s;
   j["cpu_time_s"] = cpu_time_s;
   j["peak_rss_mb"] = peak_rss_mb;
-  j["mode"] = "lockstep, one process";
+  j["mode"] = realtime.enabled ? "real time, one process" : "lockstep, one process";
   j["pose_source"] = spec.pose_source;
   j["pass_criteria"] = {{"reach_goal", spec.pass.reach_goal},
                         {"max_collisions", spec.pass.max_collisions},
                         {"min_clearance_m", spec.pass.min_clearance_m}};
   return j;
 }
+
+namespace {
+
+// Points closer together than half a map voxel at the maximum range hit the same voxels and
+// cross the same free voxels, so every n-th pixel suffices; fewer points keep the mapper's
+// keyframe store (re-integration after loop closures) small and the insertion fast.
+int cloud_pixel_stride(const StereoCalibration& calib, const MissionSpec& spec) {
+  return std::max(1, static_cast<int>(std::floor(0.5 * spec.map_resolution_m * calib.fx / spec.max_range_m)));
+}
+
+// One camera frame after the front stage (stereo depth in parallel with VO -> SLAM).
+struct Perception {
+  double t = 0;                       ///< image stamp, simulated seconds
+  Clock::time_point stamp;            ///< image stamp, wall clock
+  Eigen::Isometry3d T_map_base_true = Eigen::Isometry3d::Identity();  ///< scoring only
+  std::vector<Eigen::Vector3f> points, rays;         ///< camera optical frame
+  Eigen::Isometry3d T_odom_base = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d T_map_base = Eigen::Isometry3d::Identity();  ///< what the vehicle flies on
+  stereo_odometry::TrackingStatus status = stereo_odometry::TrackingStatus::kOk;
+  int64_t node = -1;                  ///< SLAM node (= mapper keyframe id) of this frame, -1 = none
+  /// Set when the pose graph was optimised on this frame: T_map_camera of every node.
+  std::map<int64_t, Eigen::Isometry3d> corrected_cameras;
+  StageTimes times;
+};
+
+// Stereo depth, VO, graph SLAM, mapper and planner of one mission. perceive() and
+// map_and_plan() may run on two different threads (they share no state); each of them
+// must only be called from one thread at a time.
+class Pipeline {
+ public:
+  Pipeline(const MissionSpec& spec, const sim::World& world, const StereoCalibration& calib,
+           const Eigen::Isometry3d& T_map_start, std::vector<Eigen::Vector3d> goals, bool blocking_rebuilds)
+      : spec_(spec), goals_(std::move(goals)), blocking_rebuilds_(blocking_rebuilds),
+        depth_(calib, depth_options(spec, calib)),
+        odometry_(calib, odometry_options(spec, T_map_start)),
+        T_base_camera_(odometry_.options().T_base_camera),
+        mapper_(mapper_options(spec)),
+        slab_(ground_slab(world, spec.map_resolution_m, 3.0)) {
+    if (spec.slam.enabled) {
+      graph_slam::GraphSlamOptions so;
+      so.camera = {calib.fx, calib.fy, calib.cx, calib.cy};
+      so.T_base_camera = T_base_camera_;
+      so.filter.accept_threshold = spec.slam.loop_threshold;
+      so.verifier.min_inliers = spec.slam.min_inliers;
+      slam_ = std::make_unique<graph_slam::GraphSlam>(so);
+    }
+    reset_planner();
+  }
+
+  Perception perceive(double t, const sim::StereoFrame& frame, const Eigen::Isometry3d& T_map_base_true) {
+    Perception p;
+    p.t = t;
+    p.T_map_base_true = T_map_base_true;
+    // VO + SLAM on a second thread while this one computes the disparity: independent inputs,
+    // so the result does not depend on the scheduling (lockstep stays deterministic).
+    auto estimate = std::async(std::launch::async, [&] { estimate_pose(t, frame, &p); });
+    const auto t0 = Clock::now();
+    stereo::StereoDepthOutput d;
+    try {
+      d = depth_.process(frame.left, frame.right);
+    } catch (...) {
+      estimate.wait();
+      throw;
+    }
+    p.points.reserve(d.cloud.points.size());
+    for (const auto& q : d.cloud.points) p.points.emplace_back(q.x, q.y, q.z);
+    p.rays.reserve(d.cloud.free_rays.size());
+    for (const auto& r : d.cloud.free_rays) p.rays.emplace_back(r.x, r.y, r.z);
+    p.times.depth_ms = ms_since(t0);
+    estimate.get();
+    if (spec_.pose_source == "ground_truth") p.T_map_base = T_map_base_true;
+    return p;
+  }
+
+  struct PlanOutput {
+    bool flyable = false;
+    bool replanned = false;
+    std::vector<Eigen::Vector3d> path;  ///< smoothed, map frame
+  };
+
+  /// Integrates the frame, re-integrates the map after a loop closure, replans from `start`
+  /// (map frame; the newest estimate) to goal `goal_index`.
+  PlanOutput map_and_plan(const Perception& p, const Eigen::Vector3d& start, size_t goal_index, StageTimes* times) {
+    auto t0 = Clock::now();
+    bool rebuilt = false;
+    if (!p.corrected_cameras.empty() && reintegrate() && mapper_.update_poses(p.corrected_cameras) > 0) {
+      ++map_rebuilds_;
+      // Lockstep waits for the re-integrated map so that runs are reproducible; in real time it
+      // is swapped in by a later insert() while the pipeline keeps going.
+      if (blocking_rebuilds_) rebuilt = mapper_.wait_for_rebuild().has_value();
+    }
+    const auto inserted = mapper_.insert(p.points, p.rays, p.T_map_base * T_base_camera_, reintegrate() ? p.node : -1);
+    rebuilt = rebuilt || inserted.rebuilt;
+    std::vector<planning::CellChange> changes;
+    if (!rebuilt) append_changes(inserted.delta, &changes);
+    times->mapping_ms = ms_since(t0);
+
+    t0 = Clock::now();
+    PlanOutput out;
+    if (goal_index != goal_index_) {
+      goal_index_ = goal_index;
+      planner_->set_goal(goals_[goal_index_]);
+    }
+    if (rebuilt) reset_planner();  // the tree object was replaced: no delta relates the two maps
+    else planner_->apply_changes(changes);
+    out.replanned = rebuilt || !changes.empty();
+    planner_->update_start(start);
+    const planning::PlanResult plan = planner_->plan();
+    KLOG_DEBUG("mission", "t=" << p.t << " plan " << planning::to_string(plan.status)
+                                << (plan.fallback_used ? " (fallback)" : "") << " path " << plan.smoothed_path.size()
+                                << " changes " << changes.size() << " est " << start.transpose());
+    // A start or goal inside the inflation (take-off near the ground, a goal next to a wall)
+    // is flown via the planner's documented fallback: the nearest free cell.
+    out.flyable = plan.has_path() && (plan.status == planning::PlanStatus::kPathValid ||
+                                      ((plan.status == planning::PlanStatus::kStartInObstacle ||
+                                        plan.status == planning::PlanStatus::kGoalInObstacle) &&
+                                       plan.fallback_used));
+    if (out.flyable) out.path = plan.smoothed_path;
+    times->planning_ms = ms_since(t0);
+    return out;
+  }
+
+  /// Waits for a pending re-integration (end of a real-time run) so the saved map is final.
+  void finish_mapping() { mapper_.wait_for_rebuild(); }
+  const octomap_mapper::Mapper& mapper() const { return mapper_; }
+  const graph_slam::GraphSlam* slam() const { return slam_.get(); }
+  graph_slam::GraphSlam* slam() { return slam_.get(); }
+  int map_rebuilds() const { return map_rebuilds_; }
+
+ private:
+  static stereo::StereoDepthOptions depth_options(const MissionSpec& spec, const StereoCalibration& calib) {
+    stereo::StereoDepthOptions so;
+    so.disparity.max_disparity = spec.max_disparity;
+    so.cloud.max_range_m = spec.max_range_m;
+    so.cloud.pixel_stride = cloud_pixel_stride(calib, spec);
+    return so;
+  }
+  static stereo_odometry::StereoOdometryOptions odometry_options(const MissionSpec& spec,
+                                                                 const Eigen::Isometry3d& T_map_start) {
+    stereo_odometry::StereoOdometryOptions vo;
+    vo.initial_pose = T_map_start;  // odom is aligned with map at take-off
+    if (spec.slam.enabled) {        // the keyframe policy sets the SLAM node density
+      vo.keyframe_translation_m = spec.slam.keyframe_translation_m;
+      vo.keyframe_rotation_rad = spec.slam.keyframe_rotation_deg * M_PI / 180.0;
+    }
+    return vo;
+  }
+  static octomap_mapper::MapperOptions mapper_options(const MissionSpec& spec) {
+    octomap_mapper::MapperOptions mo;
+    mo.resolution = spec.map_resolution_m;
+    mo.max_range = spec.max_range_m;
+    mo.threads = 2;
+    mo.keep_keyframes = spec.slam.enabled && spec.slam.reintegrate_map;
+    return mo;
+  }
+  bool reintegrate() const { return slam_ && spec_.slam.reintegrate_map; }
+
+  void estimate_pose(double t, const sim::StereoFrame& frame, Perception* p) {
+    auto t0 = Clock::now();
+    const auto vo = odometry_.process(t, frame.left, frame.right);
+    p->times.odometry_ms = ms_since(t0);
+    p->status = vo.status;
+    p->T_odom_base = vo.T_odom_base;
+    if (slam_) {
+      since_keyframe_.add(vo);
+      // Lost/reset frames carry no trustworthy motion: they never become nodes.
+      if (vo.is_keyframe && vo.status == stereo_odometry::TrackingStatus::kOk) {
+        t0 = Clock::now();
+        const graph_slam::SlamOutput out =
+            slam_->process(graph_slam::to_slam_keyframe(odometry_.last_keyframe(), since_keyframe_.take(), vo));
+        p->node = out.node;
+        T_map_odom_ = out.T_map_odom;
+        if (out.optimized) {
+          const std::vector<Eigen::Isometry3d> poses = slam_->poses();
+          for (size_t i = 0; i < poses.size(); ++i)
+            p->corrected_cameras[static_cast<int64_t>(i)] = poses[i] * T_base_camera_;
+        }
+        p->times.slam_ms = ms_since(t0);
+      }
+    }
+    p->T_map_base = T_map_odom_ * vo.T_odom_base;
+  }
+
+  void reset_planner() {
+    planner_ = std::make_unique<planning::Planner>(planner_options(spec_));
+    planner_->set_goal(goals_[goal_index_]);
+    planner_->apply_changes(slab_);
+    planner_->load_octree(mapper_.tree());
+  }
+
+  const MissionSpec& spec_;
+  const std::vector<Eigen::Vector3d> goals_;
+  const bool blocking_rebuilds_;
+  // Front stage (perceive).
+  stereo::StereoDepth depth_;
+  stereo_odometry::StereoOdometry odometry_;
+  const Eigen::Isometry3d T_base_camera_;
+  std::unique_ptr<graph_slam::GraphSlam> slam_;
+  graph_slam::KeyframeCovariance since_keyframe_;
+  Eigen::Isometry3d T_map_odom_ = Eigen::Isometry3d::Identity();
+  // Back stage (map_and_plan).
+  octomap_mapper::Mapper mapper_;
+  const std::vector<planning::CellChange> slab_;
+  std::unique_ptr<planning::Planner> planner_;
+  size_t goal_index_ = 0;
+  int map_rebuilds_ = 0;
+};
+
+// Ground-truth scoring, fed by the simulation (every vehicle step) and the pipeline (every
+// processed frame).
+class Scorer {
+ public:
+  Scorer(const sim::World& world, const MissionSpec& spec) : world_(world), spec_(spec) {}
+
+  void vehicle_at(const Eigen::Vector3d& p_true, double t, MissionResult* r) {
+    if (!flown_.empty()) r->path_length_m += (p_true - flown_.back()).norm();
+    flown_.push_back(p_true);
+    const double clearance = obstacle_clearance(world_, p_true, t);
+    r->min_clearance_m = std::min(r->min_clearance_m, clearance);
+    const double above_ground = p_true.z() - world_.ground_height();
+    r->min_ground_clearance_m = std::min(r->min_ground_clearance_m, above_ground);
+    const bool colliding = clearance < spec_.vehicle_radius_m || above_ground < 0.0;
+    if (colliding && !in_collision_) ++r->collisions;
+    in_collision_ = colliding;
+  }
+
+  void frame(const Perception& p, MissionResult* r) {
+    const Eigen::Vector3d p_true = p.T_map_base_true.translation();
+    r->true_positions.push_back(p_true);
+    r->estimated_positions.push_back(p.T_map_base.translation());
+    r->true_orientations.emplace_back(p.T_map_base_true.linear());
+    r->estimated_orientations.emplace_back(p.T_map_base.linear());
+    r->times.push_back(p.t);
+    sq_flown_ += (p_true - p.T_map_base.translation()).squaredNorm();
+    sq_vo_ += (p_true - p.T_odom_base.translation()).squaredNorm();
+    if (p.status != stereo_odometry::TrackingStatus::kOk) ++r->tracking_lost;
+  }
+
+  void finish(const graph_slam::GraphSlam* slam, int map_rebuilds, MissionResult* r) const {
+    const double n = static_cast<double>(std::max<size_t>(1, r->true_positions.size()));
+    r->ate_rmse_m = std::sqrt(sq_flown_ / n);
+    r->slam.enabled = slam != nullptr;
+    r->slam.ate_vo_rmse_m = std::sqrt(sq_vo_ / n);
+    r->slam.ate_slam_rmse_m = slam ? r->ate_rmse_m : 0.0;
+    r->slam.map_rebuilds = map_rebuilds;
+    if (!slam) return;
+    r->slam.nodes = static_cast<int>(slam->num_nodes());
+    for (const auto& e : slam->loop_events()) (e.accepted ? r->slam.loops_accepted : r->slam.loops_rejected)++;
+    // Keyframe stamps are frame stamps: look the true position up by time.
+    const std::vector<Eigen::Isometry3d> poses = slam->poses();
+    double sq = 0;
+    size_t matched = 0;
+    for (size_t i = 0; i < poses.size(); ++i) {
+      const double t = slam->node(static_cast<int>(i)).stamp;
+      const auto it = std::lower_bound(r->times.begin(), r->times.end(), t - 1e-9);
+      if (it == r->times.end() || std::abs(*it - t) > 1e-6) continue;
+      sq += (r->true_positions[static_cast<size_t>(it - r->times.begin())] - poses[i].translation()).squaredNorm();
+      ++matched;
+    }
+    r->slam.ate_keyframes_rmse_m = matched ? std::sqrt(sq / static_cast<double>(matched)) : 0.0;
+  }
+
+ private:
+  const sim::World& world_;
+  const MissionSpec& spec_;
+  std::vector<Eigen::Vector3d> flown_;
+  bool in_collision_ = false;
+  double sq_flown_ = 0, sq_vo_ = 0;
+};
+
+double optimal_length(const sim::World& world, const MissionSpec& spec, const std::vector<Eigen::Vector3d>& goals) {
+  // The reference: the same planner on the ground-truth world, leg by leg from the start.
+  const auto slab = ground_slab(world, spec.map_resolution_m, 3.0);
+  const auto truth = ground_truth_cells(world, spec.map_resolution_m);
+  Eigen::Vector3d from = spec.start;
+  double length = 0;
+  for (const auto& g : goals) {
+    planning::Planner reference(planner_options(spec));
+    reference.set_goal(g);
+    reference.apply_changes(slab);
+    reference.apply_changes(truth);
+    reference.update_start(from);
+    const auto plan = reference.plan();
+    if (!plan.has_path()) return 0;
+    length += plan.length_m + (plan.start_used - from).norm();
+    from = g;
+  }
+  return length;
+}
+
+std::vector<Eigen::Vector3d> path_from(const Eigen::Vector3d& position, const std::vector<Eigen::Vector3d>& path) {
+  std::vector<Eigen::Vector3d> out;
+  out.reserve(path.size() + 1);
+  out.push_back(position);
+  out.insert(out.end(), path.begin(), path.end());
+  return out;
+}
+
+double yaw_of(const Eigen::Isometry3d& T) { return std::atan2(T.linear()(1, 0), T.linear()(0, 0)); }
+
+void run_lockstep(const MissionSpec& spec, const RunOptions& options, sim::StereoRenderer& renderer, Pipeline& pipeline, const std::vector<Eigen::Vector3d>& goals,
+                  Scorer& scorer, MissionResult& result) {
+  Vehicle vehicle(spec.start, spec.start_yaw, spec.limits, spec.wind_mps);
+  PathFollower follower(spec.follower);
+  const double dt = 1.0 / spec.camera_rate_hz;
+  const int max_steps = static_cast<int>(spec.max_time_s / dt);
+  Progress progress("mission " + spec.name, static_cast<size_t>(max_steps), options.quiet);
+  size_t goal_index = 0;
+  for (int k = 0; k < max_steps; ++k) {
+    const double t = k * dt;
+    const Eigen::Isometry3d T_map_base_true = vehicle.pose();
+    const auto stamp = Clock::now();
+    const sim::StereoFrame frame = renderer.render(T_map_base_true, t);
+    const double render_ms = ms_since(stamp);
+    const auto t0 = Clock::now();  // lockstep latency starts when the frame is there
+    Perception p = pipeline.perceive(t, frame, T_map_base_true);
+    p.times.render_ms = render_ms;
+    const Eigen::Vector3d p_est = p.T_map_base.translation();
+    const auto plan = pipeline.map_and_plan(p, p_est, goal_index, &p.times);
+    if (plan.replanned) ++result.replans;
+    if (plan.flyable) {
+      follower.set_path(path_from(p_est, plan.path));
+      result.last_path = plan.path;
+    } else {
+      follower.clear();  // hover: never fly a stale path
+    }
+    const auto tc = Clock::now();
+    const VehicleCommand cmd = follower.command(p_est, yaw_of(p.T_map_base));
+    p.times.control_ms = ms_since(tc);
+    p.times.end_to_end_ms = ms_since(t0);
+    result.steps.push_back(p.times);
+    scorer.frame(p, &result);
+    scorer.vehicle_at(T_map_base_true.translation(), t, &result);
+    if ((T_map_base_true.translation() - goals[goal_index]).norm() < spec.goal_tolerance_m) {
+      if (goal_index + 1 == goals.size()) {
+        result.reached_goal = true;
+        result.flight_time_s = t;
+        break;
+      }
+      ++goal_index;
+    }
+    vehicle.step(cmd, dt);
+    result.flight_time_s = t + dt;
+    progress.update(static_cast<size_t>(k + 1));
+  }
+  progress.finish();
+}
+
+// Real time: this thread is the world (vehicle dynamics on the wall clock, the camera at its
+// rate); a front thread runs stereo depth || VO -> SLAM and the controller, a back thread
+// mapping and planning. Each hand-over keeps only the newest item, so a slow stage drops
+// stale frames instead of queueing latency (SLAM keyframes and loop corrections are never
+// dropped between the stages: the map must hold every node's cloud).
+void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::StereoRenderer& renderer,
+                  Pipeline& pipeline, const std::vector<Eigen::Vector3d>& goals, Scorer& scorer,
+                  MissionResult& result) {
+  const double rate = options.realtime_rate_hz > 0 ? options.realtime_rate_hz : spec.camera_rate_hz;
+  const double period = 1.0 / rate;
+  // Without a fresh estimate for this long the vehicle hovers rather than flying blind.
+  const double stale_after_s = std::max(0.5, 5.0 * period);
+  result.realtime.enabled = true;
+  result.realtime.camera_rate_hz = rate;
+
+  struct Captured {
+    double t = 0;
+    Clock::time_point stamp;
+    double render_ms = 0;
+    Eigen::Isometry3d T_map_base_true;
+    sim::StereoFrame frame;
+  };
+  std::mutex m;
+  std::condition_variable cv;
+  std::optional<Captured> camera_slot;
+  std::deque<Perception> map_queue;
+  bool stop = false;
+  std::exception_ptr failure;
+  // Shared with the world thread under `m`.
+  PathFollower follower(spec.follower);
+  VehicleCommand command;
+  double command_t = -1e9;  // image stamp of the estimate behind `command`
+  size_t goal_index = 0;
+  Eigen::Vector3d latest_estimate = spec.start;
+
+  auto fail = [&](std::exception_ptr e) {
+    std::lock_guard<std::mutex> lock(m);
+    if (!failure) failure = e;
+    stop = true;
+    cv.notify_all();
+  };
+
+  std::thread front([&] {
+    try {
+      for (;;) {
+        Captured c;
+        {
+          std::unique_lock<std::mutex> lock(m);
+          cv.wait(lock, [&] { return stop || camera_slot.has_value(); });
+          if (stop) return;
+          c = std::move(*camera_slot);
+          camera_slot.reset();
+        }
+        const double wait_ms = ms_since(c.stamp) - c.render_ms;
+        Perception p = pipeline.perceive(c.t, c.frame, c.T_map_base_true);
+        p.stamp = c.stamp;
+        p.times.render_ms = c.render_ms;
+        p.times.wait_ms = wait_ms;
+        const auto tc = Clock::now();
+        std::lock_guard<std::mutex> lock(m);
+        latest_estimate = p.T_map_base.translation();
+        command = follower.command(latest_estimate, yaw_of(p.T_map_base));
+        command_t = p.t;
+        p.times.control_ms = ms_since(tc);
+        scorer.frame(p, &result);
+        // An ordinary frame still waiting for the back stage is superseded by this one.
+        if (!map_queue.empty() && map_queue.back().node < 0 && map_queue.back().corrected_cameras.empty()) {
+          map_queue.pop_back();
+          ++result.realtime.frames_dropped;
+        }
+        map_queue.push_back(std::move(p));
+        cv.notify_all();
+      }
+    } catch (...) {
+      fail(std::current_exception());
+    }
+  });
+
+  std::thread back([&] {
+    try {
+      for (;;) {
+        Perception p;
+        Eigen::Vector3d start;
+        size_t goal;
+        {
+          std::unique_lock<std::mutex> lock(m);
+          cv.wait(lock, [&] { return stop || !map_queue.empty(); });
+          if (stop) return;
+          p = std::move(map_queue.front());
+          map_queue.pop_front();
+          start = latest_estimate;
+          goal = goal_index;
+        }
+        StageTimes times = p.times;
+        const auto plan = pipeline.map_and_plan(p, start, goal, &times);
+        std::lock_guard<std::mutex> lock(m);
+        if (plan.replanned) ++result.replans;
+        if (plan.flyable) {
+          follower.set_path(path_from(latest_estimate, plan.path));
+          result.last_path = plan.path;
+        } else {
+          follower.clear();
+        }
+        times.end_to_end_ms = ms_since(p.stamp);
+        result.steps.push_back(times);
+        ++result.realtime.frames_processed;
+      }
+    } catch (...) {
+      fail(std::current_exception());
+    }
+  });
+
+  Progress progress("mission " + spec.name + " (real time)", static_cast<size_t>(spec.max_time_s), options.quiet);
+  auto fly = [&] {
+  Vehicle vehicle(spec.start, spec.start_yaw, spec.limits, spec.wind_mps);
+  const auto t0 = Clock::now();
+  auto last = t0;
+  double next_frame_t = 0;
+  const double tick = std::min(0.01, period);
+  for (;;) {
+    const auto now = Clock::now();
+    const double t = std::chrono::duration<double>(now - t0).count();
+    VehicleCommand cmd;
+    bool done = false;
+    {
+      std::lock_guard<std::mutex> lock(m);
+      if (failure) break;
+      if (t - command_t <= stale_after_s) cmd = command;
+      else if (command_t > -1e9) result.realtime.stale_hover_s += std::chrono::duration<double>(now - last).count();
+    }
+    vehicle.step(cmd, std::chrono::duration<double>(now - last).count());
+    last = now;
+    const Eigen::Isometry3d T_true = vehicle.pose();
+    scorer.vehicle_at(T_true.translation(), t, &result);
+    result.flight_time_s = t;
+    {
+      std::lock_guard<std::mutex> lock(m);
+      if ((T_true.translation() - goals[goal_index]).norm() < spec.goal_tolerance_m) {
+        if (goal_index + 1 == goals.size()) result.reached_goal = done = true;
+        else ++goal_index;
+      }
+    }
+    if (done || t > spec.max_time_s) break;
+    if (t >= next_frame_t) {
+      Captured c;
+      c.t = t;
+      c.stamp = now;
+      c.T_map_base_true = T_true;
+      c.frame = renderer.render(T_true, t);
+      c.render_ms = ms_since(now);
+      ++result.realtime.frames_rendered;
+      {
+        std::lock_guard<std::mutex> lock(m);
+        if (camera_slot) ++result.realtime.frames_dropped;
+        camera_slot = std::move(c);
+      }
+      cv.notify_all();
+      // A render slower than the period delays the next frame (a camera cannot catch up).
+      next_frame_t = std::max(next_frame_t + period, ms_since(t0) * 1e-3);
+    }
+    progress.update(static_cast<size_t>(t));
+    std::this_thread::sleep_until(t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
+                                           std::min(next_frame_t, t + tick))));
+  }
+  };
+  try {
+    fly();
+  } catch (...) {
+    fail(std::current_exception());
+  }
+  {
+    std::lock_guard<std::mutex> lock(m);
+    stop = true;
+    // Frames still in a hand-over never reached the pipeline's end.
+    if (camera_slot) ++result.realtime.frames_dropped;
+    result.realtime.frames_dropped += static_cast<int>(map_queue.size());
+  }
+  cv.notify_all();
+  front.join();
+  back.join();
+  progress.finish();
+  if (failure) std::rethrow_exception(failure);
+  pipeline.finish_mapping();
+  // Kept up = the camera delivered its rate AND the pipeline planned on (almost) every frame.
+  result.realtime.frames_expected = 1 + static_cast<int>(std::floor(result.flight_time_s * rate));
+  result.realtime.kept_up = result.realtime.frames_processed >= 0.95 * result.realtime.frames_expected;
+}
+
+void write_outputs(const MissionSpec& spec, const MissionResult& result, const octomap_mapper::Mapper& mapper,
+                   const std::string& out_dir) {
+  std::filesystem::create_directories(out_dir);
+  const std::string dir = out_dir + "/";
+  std::ofstream(dir + "report.json") << result.to_json(spec).dump(2) << "\n";
+  Trajectory est, gt;
+  for (size_t i = 0; i < result.times.size(); ++i) {
+    StampedPose a, b;
+    a.t = b.t = result.times[i];
+    a.T_world_body = Eigen::Translation3d(result.estimated_positions[i]) * result.estimated_orientations[i];
+    b.T_world_body = Eigen::Translation3d(result.true_positions[i]) * result.true_orientations[i];
+    est.push_back(a);
+    gt.push_back(b);
+  }
+  write_trajectory(dir + "estimate.tum", est, TrajectoryFormat::kTum);
+  write_trajectory(dir + "groundtruth.tum", gt, TrajectoryFormat::kTum);
+  mapper.tree().writeBinaryConst(dir + "map.bt");
+  octomap_mapper::RenderOverlays overlays;
+  overlays.trajectory = result.true_positions;
+  overlays.path = result.last_path;
+  try {
+    cv::imwrite(dir + "map.png", octomap_mapper::render_map(mapper.tree(), overlays));
+  } catch (const std::exception& e) {
+    KLOG_WARN("mission", "map picture skipped: " << e.what());
+  }
+  draw_timing_plot(result.steps, dir + "timing.png");
+}
+
+}  // namespace
 
 MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
   const auto wall0 = Clock::now();
@@ -259,149 +856,19 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
   ro.max_range = 60.0;
   sim::StereoRenderer renderer(world, calib, ro);
 
-  stereo::StereoDepthOptions so;
-  so.disparity.max_disparity = spec.max_disparity;
-  so.cloud.max_range_m = spec.max_range_m;
-  stereo::StereoDepth depth(calib, so);
+  std::vector<Eigen::Vector3d> goals = spec.via;
+  goals.push_back(spec.goal);
+  result.optimal_length_m = optimal_length(world, spec, goals);
 
   const Eigen::Isometry3d T_map_start =
       Eigen::Translation3d(spec.start) * Eigen::AngleAxisd(spec.start_yaw, Eigen::Vector3d::UnitZ());
-  stereo_odometry::StereoOdometryOptions vo_options;
-  vo_options.initial_pose = T_map_start;  // odom is aligned with map at take-off
-  stereo_odometry::StereoOdometry odometry(calib, vo_options);
-  const Eigen::Isometry3d T_base_camera = vo_options.T_base_camera;
+  Pipeline pipeline(spec, world, calib, T_map_start, goals, /*blocking_rebuilds=*/!options.realtime);
+  Scorer scorer(world, spec);
+  if (options.realtime) run_realtime(spec, options, renderer, pipeline, goals, scorer, result);
+  else run_lockstep(spec, options, renderer, pipeline, goals, scorer, result);
+  if (pipeline.slam() && pipeline.slam()->num_nodes() > 0) pipeline.slam()->optimize();
+  scorer.finish(pipeline.slam(), pipeline.map_rebuilds(), &result);
 
-  octomap_mapper::MapperOptions mo;
-  mo.resolution = spec.map_resolution_m;
-  mo.max_range = spec.max_range_m;
-  mo.threads = 2;
-  mo.keep_keyframes = false;
-  octomap_mapper::Mapper mapper(mo);
-
-  std::vector<Eigen::Vector3d> goals = spec.via;
-  goals.push_back(spec.goal);
-  size_t goal_index = 0;
-  planning::Planner planner(planner_options(spec));
-  planner.set_goal(goals[0]);
-  planner.apply_changes(ground_slab(world, spec.map_resolution_m, 3.0));
-
-  // The reference: the same planner on the ground-truth world, leg by leg from the start.
-  {
-    const auto slab = ground_slab(world, spec.map_resolution_m, 3.0);
-    const auto truth = ground_truth_cells(world, spec.map_resolution_m);
-    Eigen::Vector3d from = spec.start;
-    for (const auto& g : goals) {
-      planning::Planner reference(planner_options(spec));
-      reference.set_goal(g);
-      reference.apply_changes(slab);
-      reference.apply_changes(truth);
-      reference.update_start(from);
-      const auto plan = reference.plan();
-      if (!plan.has_path()) {
-        result.optimal_length_m = 0;
-        break;
-      }
-      result.optimal_length_m += plan.length_m + (plan.start_used - from).norm();
-      from = g;
-    }
-  }
-
-  Vehicle vehicle(spec.start, spec.start_yaw, spec.limits, spec.wind_mps);
-  PathFollower follower(spec.follower);
-  const double dt = 1.0 / spec.camera_rate_hz;
-  const int max_steps = static_cast<int>(spec.max_time_s / dt);
-  Progress progress("mission " + spec.name, static_cast<size_t>(max_steps), options.quiet);
-  bool in_collision = false;
-  Eigen::Isometry3d T_map_base_est = T_map_start;
-  double sq_err = 0;
-  for (int k = 0; k < max_steps; ++k) {
-    const double t = k * dt;
-    StageTimes times;
-    const Eigen::Isometry3d T_map_base_true = vehicle.pose();
-
-    auto t0 = Clock::now();
-    const sim::StereoFrame frame = renderer.render(T_map_base_true, t);
-    times.render_ms = ms_since(t0);
-
-    t0 = Clock::now();
-    const stereo::StereoDepthOutput d = depth.process(frame.left, frame.right);
-    times.depth_ms = ms_since(t0);
-
-    t0 = Clock::now();
-    const auto vo = odometry.process(t, frame.left, frame.right);
-    times.odometry_ms = ms_since(t0);
-    if (vo.status != stereo_odometry::TrackingStatus::kOk) ++result.tracking_lost;
-    T_map_base_est = spec.pose_source == "odometry" ? vo.T_odom_base : T_map_base_true;
-
-    t0 = Clock::now();
-    std::vector<Eigen::Vector3f> points, rays;
-    points.reserve(d.cloud.points.size());
-    for (const auto& p : d.cloud.points) points.emplace_back(p.x, p.y, p.z);
-    for (const auto& r : d.cloud.free_rays) rays.emplace_back(r.x, r.y, r.z);
-    const auto inserted = mapper.insert(points, rays, T_map_base_est * T_base_camera);
-    std::vector<planning::CellChange> changes;
-    append_changes(inserted.delta, &changes);
-    times.mapping_ms = ms_since(t0);
-
-    t0 = Clock::now();
-    planner.apply_changes(changes);
-    planner.update_start(Eigen::Vector3d(T_map_base_est.translation()));
-    const planning::PlanResult plan = planner.plan();
-    if (!changes.empty()) ++result.replans;
-    KLOG_DEBUG("mission", "t=" << t << " plan " << planning::to_string(plan.status) << (plan.fallback_used ? " (fallback)" : "")
-                                << " path " << plan.smoothed_path.size() << " changes " << changes.size()
-                                << " est " << T_map_base_est.translation().transpose());
-    // A start or goal inside the inflation (take-off near the ground, a goal next to a wall)
-    // is flown via the planner's documented fallback: the nearest free cell.
-    const bool flyable = plan.has_path() && (plan.status == planning::PlanStatus::kPathValid ||
-                                             ((plan.status == planning::PlanStatus::kStartInObstacle ||
-                                               plan.status == planning::PlanStatus::kGoalInObstacle) &&
-                                              plan.fallback_used));
-    if (flyable) {
-      std::vector<Eigen::Vector3d> path;
-      path.push_back(T_map_base_est.translation());
-      path.insert(path.end(), plan.smoothed_path.begin(), plan.smoothed_path.end());
-      follower.set_path(path);
-      result.last_path = plan.smoothed_path;
-    } else {
-      follower.clear();  // hover: never fly a stale path
-    }
-    times.planning_ms = ms_since(t0);
-
-    t0 = Clock::now();
-    const double yaw_est = std::atan2(T_map_base_est.linear()(1, 0), T_map_base_est.linear()(0, 0));
-    const VehicleCommand cmd = follower.command(T_map_base_est.translation(), yaw_est);
-    times.control_ms = ms_since(t0);
-    result.steps.push_back(times);
-
-    // Ground-truth scoring.
-    const Eigen::Vector3d p_true = T_map_base_true.translation();
-    const Eigen::Vector3d p_est = T_map_base_est.translation();
-    result.true_positions.push_back(p_true);
-    result.estimated_positions.push_back(p_est);
-    result.times.push_back(t);
-    sq_err += (p_true - p_est).squaredNorm();
-    const double clearance = obstacle_clearance(world, p_true, t);
-    result.min_clearance_m = std::min(result.min_clearance_m, clearance);
-    result.min_ground_clearance_m = std::min(result.min_ground_clearance_m, p_true.z() - world.ground_height());
-    const bool colliding = clearance < spec.vehicle_radius_m || p_true.z() - world.ground_height() < 0.0;
-    if (colliding && !in_collision) ++result.collisions;
-    in_collision = colliding;
-    if ((p_true - goals[goal_index]).norm() < spec.goal_tolerance_m) {
-      if (goal_index + 1 == goals.size()) {
-        result.reached_goal = true;
-        result.flight_time_s = t;
-        break;
-      }
-      planner.set_goal(goals[++goal_index]);
-    }
-    vehicle.step(cmd, dt);
-    result.flight_time_s = t + dt;
-    progress.update(static_cast<size_t>(k + 1));
-  }
-  progress.finish();
-  result.path_length_m = path_length(result.true_positions);
-  result.ate_rmse_m = result.true_positions.empty() ? 0 : std::sqrt(sq_err / result.true_positions.size());
   if (spec.pass.reach_goal && !result.reached_goal) result.failure = "goal not reached within max_time_s";
   else if (result.collisions > spec.pass.max_collisions) result.failure = "collisions";
   else if (result.min_clearance_m < spec.pass.min_clearance_m)
@@ -414,33 +881,7 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
                       1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
   result.peak_rss_mb = static_cast<double>(usage.ru_maxrss) / 1024.0;
   result.wall_time_s = std::chrono::duration<double>(Clock::now() - wall0).count();
-
-  if (!options.out_dir.empty()) {
-    std::filesystem::create_directories(options.out_dir);
-    const std::string dir = options.out_dir + "/";
-    std::ofstream(dir + "report.json") << result.to_json(spec).dump(2) << "\n";
-    Trajectory est, gt;
-    for (size_t i = 0; i < result.times.size(); ++i) {
-      StampedPose a, b;
-      a.t = b.t = result.times[i];
-      a.T_world_body.translation() = result.estimated_positions[i];
-      b.T_world_body.translation() = result.true_positions[i];
-      est.push_back(a);
-      gt.push_back(b);
-    }
-    write_trajectory(dir + "estimate.tum", est, TrajectoryFormat::kTum);
-    write_trajectory(dir + "groundtruth.tum", gt, TrajectoryFormat::kTum);
-    mapper.tree().writeBinaryConst(dir + "map.bt");
-    octomap_mapper::RenderOverlays overlays;
-    overlays.trajectory = result.true_positions;
-    overlays.path = result.last_path;
-    try {
-      cv::imwrite(dir + "map.png", octomap_mapper::render_map(mapper.tree(), overlays));
-    } catch (const std::exception& e) {
-      KLOG_WARN("mission", "map picture skipped: " << e.what());
-    }
-    draw_timing_plot(result.steps, dir + "timing.png");
-  }
+  if (!options.out_dir.empty()) write_outputs(spec, result, pipeline.mapper(), options.out_dir);
   return result;
 }
 

@@ -1,8 +1,13 @@
-// Closed-loop missions: the simulated vehicle flies the whole pipeline in lockstep —
-// sim camera renders at the true pose -> stereo depth -> stereo VO -> OctoMap -> D* Lite ->
-// path follower (on the ESTIMATED pose) -> vehicle. Ground truth is used only for scoring:
-// collisions and clearance against the world's exact geometry, ATE of the estimate, and the
-// optimal path length planned on the ground-truth world.
+// Closed-loop missions: the simulated vehicle flies the whole pipeline —
+// sim camera renders at the true pose -> stereo depth || (stereo VO -> graph SLAM) -> OctoMap ->
+// D* Lite -> path follower (on the ESTIMATED pose T_map_base = T_map_odom(SLAM) * T_odom_base(VO))
+// -> vehicle. Ground truth is used only for scoring: collisions and clearance against the world's
+// exact geometry, ATE of the estimate, and the optimal path length planned on the ground-truth world.
+//
+// Two modes: lockstep (the simulation waits for the pipeline every frame; deterministic) and
+// real time (RunOptions::realtime: the camera renders at its rate on the wall clock while the
+// vehicle keeps flying; the pipeline runs on its own threads, stale frames are dropped and the
+// controller flies on the latest estimate).
 #pragma once
 
 #include <Eigen/Geometry>
@@ -20,6 +25,17 @@ struct PassCriteria {
   bool reach_goal = true;
   int max_collisions = 0;
   double min_clearance_m = 1.0;  ///< thesis: 1-1.5 m
+};
+
+/// Graph SLAM in the loop (components/graph_slam): VO keyframes become pose-graph nodes, loop
+/// closures correct map->odom, and the mapper re-integrates its keyframes at the corrected poses.
+struct SlamSettings {
+  bool enabled = true;
+  double keyframe_translation_m = 0.25;  ///< VO keyframe distance = SLAM node spacing, m
+  double keyframe_rotation_deg = 15.0;   ///< VO keyframe rotation threshold, degrees
+  double loop_threshold = 0.11;          ///< Bayes-filter acceptance (GraphSlam filter.accept_threshold)
+  int min_inliers = 20;                  ///< PnP inliers to accept a loop
+  bool reintegrate_map = true;           ///< rebuild the map from keyframes at the corrected poses
 };
 
 struct MissionSpec {
@@ -46,15 +62,44 @@ struct MissionSpec {
   double max_range_m = 7.0;
   int max_disparity = 96;
   std::string pose_source = "odometry";  ///< "odometry" (estimated) | "ground_truth" (debug only)
+  SlamSettings slam;
   PassCriteria pass;
 
   /// Throws kestrel::InputError naming the file, line and key.
   static MissionSpec load(const std::string& path);
 };
 
+/// Wall-clock milliseconds of one processed camera frame.
 struct StageTimes {
   double render_ms = 0, depth_ms = 0, odometry_ms = 0, mapping_ms = 0, planning_ms = 0, control_ms = 0;
+  double slam_ms = 0;         ///< graph SLAM (keyframes only; 0 otherwise), after the VO on its thread
+  double wait_ms = 0;         ///< real time: image stamp -> the pipeline took the frame
+  /// Image stamp (start of the exposure = render) -> the path that used the frame was handed to
+  /// the follower. Stereo depth runs in parallel with VO + SLAM, so this is less than the sum.
+  double end_to_end_ms = 0;
   double pipeline_ms() const { return depth_ms + odometry_ms + mapping_ms + planning_ms + control_ms; }
+};
+
+struct SlamStats {
+  bool enabled = false;
+  int nodes = 0;
+  int loops_accepted = 0;
+  int loops_rejected = 0;      ///< hypotheses that reached verification and failed it
+  int map_rebuilds = 0;        ///< mapper re-integrations after a loop closure
+  double ate_vo_rmse_m = 0;    ///< VO alone (T_odom_base), per frame, as it would have been flown
+  double ate_slam_rmse_m = 0;  ///< SLAM-corrected estimate per frame (causal: what was flown)
+  double ate_keyframes_rmse_m = 0;  ///< optimised keyframe poses after the final optimisation
+};
+
+struct RealtimeStats {
+  bool enabled = false;
+  double camera_rate_hz = 0;
+  int frames_expected = 0;     ///< flight time x camera rate
+  int frames_rendered = 0;     ///< fewer than expected when one render takes longer than the period
+  int frames_processed = 0;
+  int frames_dropped = 0;      ///< rendered but superseded before they reached the planner
+  bool kept_up = false;        ///< processed >= 95 % of the expected frames
+  double stale_hover_s = 0;    ///< seconds hovered because the newest estimate was too old
 };
 
 struct MissionResult {
@@ -71,21 +116,28 @@ struct MissionResult {
   int replans = 0;
   int tracking_lost = 0;
   std::vector<StageTimes> steps;
-  std::vector<Eigen::Vector3d> true_positions, estimated_positions;
+  std::vector<Eigen::Vector3d> true_positions, estimated_positions;  ///< per processed frame, map, m
+  std::vector<Eigen::Quaterniond> true_orientations, estimated_orientations;  ///< R_map_base per frame
   std::vector<double> times;
   std::vector<Eigen::Vector3d> last_path;
   double wall_time_s = 0;
   double cpu_time_s = 0;
   double peak_rss_mb = 0;
+  SlamStats slam;
+  RealtimeStats realtime;
   nlohmann::json to_json(const MissionSpec& spec) const;
 };
 
 struct RunOptions {
   std::string out_dir;   ///< report.json, trajectories, map.bt, map.png, timing.png
   bool quiet = false;
+  /// Real-time mode: the camera renders at `realtime_rate_hz` (0 = the mission's rate) on the
+  /// wall clock; simulated time = wall time.
+  bool realtime = false;
+  double realtime_rate_hz = 0;
 };
 
-/// Runs the mission to the goal, a collision-free timeout, or the time budget.
+/// Runs the mission to the goal or the time budget (simulated seconds; wall seconds in real time).
 MissionResult run_mission(const MissionSpec& spec, const RunOptions& options);
 
 }  // namespace kestrel::mission
