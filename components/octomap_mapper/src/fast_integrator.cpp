@@ -151,12 +151,13 @@ struct Ray {
 
 /// The 3D DDA of computeRayKeys (Amanatides & Woo), marking every visited key except the end key.
 /// Returns false when an end is outside the tree (OctoMap then skips the ray).
-void trace_ray(const octomap::OcTree& tree, const point3d& origin, const OcTreeKey& key_origin,
-               const point3d& end, KeySink* sink) {
+template <class Visit>
+void visit_ray_keys(const octomap::OcTree& tree, const point3d& origin, const OcTreeKey& key_origin,
+                    const point3d& end, Visit&& visit) {
   OcTreeKey key_end;
   if (!tree.coordToKeyChecked(end, key_end)) return;
   if (key_origin == key_end) return;
-  sink->add_free(key_origin);
+  visit(key_origin);
 
   point3d direction = end - origin;
   const float length = static_cast<float>(direction.norm());
@@ -192,7 +193,35 @@ void trace_ray(const octomap::OcTree& tree, const point3d& origin, const OcTreeK
     if (current == key_end) break;
     const double travelled = std::min(std::min(t_max[0], t_max[1]), t_max[2]);
     if (travelled > length) break;
-    sink->add_free(current);
+    visit(current);
+  }
+}
+
+void trace_ray(const octomap::OcTree& tree, const point3d& origin, const OcTreeKey& key_origin,
+               const point3d& end, KeySink* sink) {
+  visit_ray_keys(tree, origin, key_origin, end, [sink](const OcTreeKey& k) { sink->add_free(k); });
+}
+
+/// Marks in `core` (a bitmap over `box`) every voxel a ray passes within `radius` metres of the
+/// voxel's centre. Strong clearing is limited to these: a ray that only clips a voxel's edge or
+/// corner says little about whether the voxel is empty (a surface voxel seen at grazing incidence
+/// is clipped by the rays ending just behind it in almost every frame), while a ray through the
+/// middle of a voxel would have hit anything filling it.
+void mark_core_crossings(const octomap::OcTree& tree, const point3d& origin, const OcTreeKey& key_origin,
+                         const std::vector<Ray>& rays, double radius, KeySink* core) {
+  const double r2 = radius * radius;
+  for (const Ray& ray : rays) {
+    const double dx = ray.end.x() - origin.x(), dy = ray.end.y() - origin.y(), dz = ray.end.z() - origin.z();
+    const double len = std::sqrt(dx * dx + dy * dy + dz * dz);
+    if (!(len > 0.0)) continue;
+    const double ux = dx / len, uy = dy / len, uz = dz / len;
+    visit_ray_keys(tree, origin, key_origin, ray.end, [&](const OcTreeKey& k) {
+      const point3d c = tree.keyToCoord(k);
+      const double vx = c.x() - origin.x(), vy = c.y() - origin.y(), vz = c.z() - origin.z();
+      const double along = vx * ux + vy * uy + vz * uz;
+      // Squared distance from the voxel centre to the ray's line.
+      if (vx * vx + vy * vy + vz * vz - along * along <= r2) core->add_free(k);
+    });
   }
 }
 
@@ -449,6 +478,7 @@ struct Item {
   uint64_t code;
   float update;
   bool skip;
+  bool strong;  ///< a free update that may use the dynamic clearing miss
 };
 
 struct UpdateContext {
@@ -461,9 +491,10 @@ struct UpdateContext {
   size_t skipped = 0;
 };
 
-inline float effective_update(const UpdateContext& c, float update, float current) {
-  if (c.dynamic_clear < 0.0f && update < 0.0f && current > c.occ_threshold) return c.dynamic_clear;
-  return update;
+inline float effective_update(const UpdateContext& c, const Item& item, float current) {
+  if (c.dynamic_clear < 0.0f && item.strong && item.update < 0.0f && current > c.occ_threshold)
+    return c.dynamic_clear;
+  return item.update;
 }
 
 inline bool aborts(const UpdateContext& c, float update, float current) {
@@ -480,7 +511,7 @@ bool update_recursive(UpdateContext& c, OcTreeNode* node, unsigned depth, Item* 
     float update = item.update;
     if (!just_created) {
       const float current = node->getLogOdds();
-      update = effective_update(c, update, current);
+      update = effective_update(c, item, current);
       if (aborts(c, update, current)) {
         ++c.skipped;
         return false;
@@ -502,7 +533,7 @@ bool update_recursive(UpdateContext& c, OcTreeNode* node, unsigned depth, Item* 
     bool any = false;
     for (Item* it = begin; it != end; ++it) {
       if (it->skip) continue;
-      it->skip = aborts(c, effective_update(c, it->update, current), current);
+      it->skip = aborts(c, effective_update(c, *it, current), current);
       if (it->skip) ++c.skipped;
       any = any || !it->skip;
     }
@@ -556,7 +587,8 @@ bool update_recursive(UpdateContext& c, OcTreeNode* node, unsigned depth, Item* 
 }
 
 /// Collects the set bits of a bitmap as Morton-coded items.
-void append_items(const KeyBox& box, const std::vector<uint64_t>& bits, float update, std::vector<Item>* out) {
+void append_items(const KeyBox& box, const std::vector<uint64_t>& bits, float update, bool strong,
+                  std::vector<Item>* out) {
   const size_t nx = box.n[0], ny = box.n[1];
   for (size_t w = 0; w < bits.size(); ++w) {
     uint64_t word = bits[w];
@@ -570,7 +602,7 @@ void append_items(const KeyBox& box, const std::vector<uint64_t>& bits, float up
       const OcTreeKey k(static_cast<uint16_t>(box.lo[0] + static_cast<int>(x)),
                         static_cast<uint16_t>(box.lo[1] + static_cast<int>(y)),
                         static_cast<uint16_t>(box.lo[2] + static_cast<int>(z)));
-      out->push_back({morton_code(k), update, false});
+      out->push_back({morton_code(k), update, false, strong});
     }
   }
 }
@@ -613,6 +645,8 @@ FastIntegrator::FastIntegrator(IntegratorOptions options) : options_(options) {
   if (options_.threads < 1) options_.threads = 1;
   if (!(options_.dynamic_clear_log_odds <= 0.0f))
     throw std::invalid_argument("dynamic_clear_log_odds must be <= 0");
+  if (!(options_.dynamic_clear_core_radius >= 0.0))
+    throw std::invalid_argument("dynamic_clear_core_radius must be >= 0");
 }
 
 IntegrationStats FastIntegrator::insert(octomap::OcTree& tree, const std::vector<point3d>& points,
@@ -734,8 +768,25 @@ IntegrationStats FastIntegrator::insert(octomap::OcTree& tree, const std::vector
   const float hit = tree.getProbHitLog();
   const float miss = tree.getProbMissLog();
   std::vector<Item> items;
-  append_items(box, merged.free_bits, miss, &items);
-  append_items(box, merged.occ_bits, hit, &items);
+  const bool core_only = options_.dynamic_clear_log_odds < 0.0f && options_.dynamic_clear_core_radius > 0.0 &&
+                         box.dense;
+  if (core_only) {
+    KeySink core;
+    core.reset(box);
+    mark_core_crossings(tree, origin, key_origin, rays, options_.dynamic_clear_core_radius * tree.getResolution(),
+                        &core);
+    // Split the free set into centre-crossed (strong) and only clipped (plain miss) voxels.
+    std::vector<uint64_t>& strong_bits = core.free_bits;
+    for (size_t w = 0; w < merged.free_bits.size(); ++w) {
+      strong_bits[w] &= merged.free_bits[w];
+      merged.free_bits[w] &= ~strong_bits[w];
+    }
+    append_items(box, strong_bits, miss, true, &items);
+    append_items(box, merged.free_bits, miss, false, &items);
+  } else {
+    append_items(box, merged.free_bits, miss, true, &items);
+  }
+  append_items(box, merged.occ_bits, hit, false, &items);
   if (!merged.free_overflow.empty() || !merged.occ_overflow.empty()) {
     auto uniq = [](std::vector<uint64_t>& v) {
       std::sort(v.begin(), v.end());
@@ -746,8 +797,8 @@ IntegrationStats FastIntegrator::insert(octomap::OcTree& tree, const std::vector
     stats.overflow_keys = merged.free_overflow.size() + merged.occ_overflow.size();
     for (uint64_t code : merged.free_overflow)
       if (!std::binary_search(merged.occ_overflow.begin(), merged.occ_overflow.end(), code))
-        items.push_back({code, miss, false});
-    for (uint64_t code : merged.occ_overflow) items.push_back({code, hit, false});
+        items.push_back({code, miss, false, true});
+    for (uint64_t code : merged.occ_overflow) items.push_back({code, hit, false, false});
   }
   for (const Item& it : items) (it.update > 0.0f ? stats.occupied_keys : stats.free_keys)++;
   if (items.empty()) return stats;

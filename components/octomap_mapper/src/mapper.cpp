@@ -25,6 +25,7 @@ IntegratorOptions integrator_options(const MapperOptions& o) {
   io.max_range = o.max_range;
   io.threads = o.threads;
   io.dynamic_clear_log_odds = static_cast<float>(o.dynamic_clear_log_odds);
+  io.dynamic_clear_core_radius = o.dynamic_clear_core_radius;
   return io;
 }
 
@@ -38,6 +39,8 @@ void validate(const MapperOptions& o) {
     bad("clamping_min", "need 0 < clamping_min < clamping_max < 1");
   if (!(o.occupancy_threshold > 0.0 && o.occupancy_threshold < 1.0)) bad("occupancy_threshold", "must be in (0, 1)");
   if (!(o.dynamic_clear_log_odds <= 0.0)) bad("dynamic_clear_log_odds", "must be <= 0");
+  if (!(o.dynamic_clear_core_radius >= 0.0 && o.dynamic_clear_core_radius <= 1.0))
+    bad("dynamic_clear_core_radius", "must be in [0, 1] voxel edges");
   if (o.threads < 1) bad("threads", "must be >= 1");
   if (!(o.autosave_period_s > 0.0)) bad("autosave_period_s", "must be > 0");
 }
@@ -54,6 +57,8 @@ MapperOptions MapperOptions::from_parameters(const Parameters& p) {
   o.clamping_max = p.get_double("clamping_max", o.clamping_max, 0.0, 1.0);
   o.occupancy_threshold = p.get_double("occupancy_threshold", o.occupancy_threshold, 0.0, 1.0);
   o.dynamic_clear_log_odds = p.get_double("dynamic_clear_log_odds", o.dynamic_clear_log_odds, -100.0, 0.0);
+  o.dynamic_clear_core_radius =
+      p.get_double("dynamic_clear_core_radius", o.dynamic_clear_core_radius, 0.0, 1.0);
   o.ground_filter = p.get_bool("ground_filter", o.ground_filter);
   o.ground_z = p.get_double("ground_z", o.ground_z);
   o.threads = static_cast<int>(p.get_int("threads", o.threads, 1, 64));

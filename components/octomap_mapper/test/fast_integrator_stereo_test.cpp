@@ -98,5 +98,48 @@ TEST(FastIntegrator, DynamicClearingDiffersOnlyWhenEnabled) {
   }
 }
 
+TEST(FastIntegrator, CoreRadiusLimitsDynamicClearingToCentreCrossings) {
+  // One voxel saturated as occupied, then free rays that only clip it 0.064 m (0.64 edges) off its
+  // centre, then free rays through its centre. With a core radius of 0.5 edges the clipping rays only
+  // give the plain miss (the voxel survives 2 of them), the centre rays still clear it in 2 frames;
+  // with radius 0 (the original rule) clipping rays clear it too.
+  const octomap::point3d voxel(3.05f, 0.05f, 1.05f);
+  const octomap::point3d centre_origin(0.05f, 0.05f, 1.05f);
+  const octomap::point3d clip_origin(0.05f, 0.095f, 1.095f);  // same origin voxel, offset diagonally
+  const octomap::point3d far(10.0f, 0.0f, 0.0f);                // beyond max range: free rays only
+  for (double radius : {0.0, 0.5}) {
+    IntegratorOptions o = exact_options(7.0, 1);
+    o.dynamic_clear_log_odds = -2.0f;
+    o.dynamic_clear_core_radius = radius;
+    FastIntegrator integrator(o);
+    auto tree = make_tree();
+    for (int i = 0; i < 10; ++i) integrator.insert(*tree, {voxel}, centre_origin);
+    ASSERT_TRUE(tree->isNodeOccupied(tree->search(voxel)));
+    for (int i = 0; i < 2; ++i) integrator.insert(*tree, {}, clip_origin, {clip_origin + far});
+    ASSERT_NE(tree->search(voxel), nullptr);
+    if (radius > 0.0) {
+      EXPECT_TRUE(tree->isNodeOccupied(tree->search(voxel))) << "clipping rays must not strongly clear";
+      for (int i = 0; i < 2; ++i) integrator.insert(*tree, {}, centre_origin, {centre_origin + far});
+    }
+    EXPECT_FALSE(tree->isNodeOccupied(tree->search(voxel))) << "radius " << radius;
+  }
+}
+
+TEST(FastIntegrator, CoreRadiusIsIgnoredWithoutDynamicClearing) {
+  // The standard sensor model must stay identical to OctoMap whatever the core radius.
+  std::mt19937 rng(7);
+  IntegratorOptions o = exact_options(7.0, 1);
+  o.dynamic_clear_core_radius = 0.5;
+  FastIntegrator integrator(o);
+  auto reference = make_tree();
+  auto fast = make_tree();
+  const octomap::point3d origin(0.013f, 0.021f, 1.1f);
+  const auto pts = random_cloud(rng, origin, 3000, 9.0);
+  octomap_insert(*reference, testing::MapFrame{pts, {}, origin}, 7.0);
+  integrator.insert(*fast, pts, origin);
+  std::string why;
+  EXPECT_TRUE(trees_identical(*reference, *fast, &why)) << why;
+}
+
 }  // namespace
 }  // namespace kestrel::octomap_mapper

@@ -82,6 +82,7 @@ int run_eval(const std::vector<std::string>& argv) {
   o.mapper.resolution = args.get_double("resolution", o.mapper.resolution);
   o.mapper.max_range = args.get_double("max-range", o.mapper.max_range);
   o.mapper.dynamic_clear_log_odds = args.get_double("dynamic-clear", o.mapper.dynamic_clear_log_odds);
+  o.mapper.dynamic_clear_core_radius = args.get_double("core-radius", o.mapper.dynamic_clear_core_radius);
   o.depth.cloud.free_ray_stride = static_cast<int>(args.get_int("free-ray-stride", o.depth.cloud.free_ray_stride));
   o.render_threads = static_cast<int>(args.get_int("threads", 0));
   o.depth.disparity.uniqueness_ratio = static_cast<int>(args.get_int("uniqueness", o.depth.disparity.uniqueness_ratio));
@@ -132,8 +133,8 @@ int run_eval(const std::vector<std::string>& argv) {
 KESTREL_REGISTER_COMMAND(
     "map eval", "map a simulated world from rendered stereo and score it against ground truth",
     "kestrel map eval --world NAME|PATH|all [--rate 5] [--duration S (whole trajectory)] [--width 640] [--height 480]\n"
-    "                 [--resolution 0.1] [--max-range 7] [--dynamic-clear -2] [--free-ray-stride 4] [--uniqueness 15]\n"
-    "                 [--threads N] [--save PREFIX] [--json]\n"
+    "                 [--resolution 0.1] [--max-range 7] [--dynamic-clear -2] [--core-radius R] [--free-ray-stride 4]\n"
+    "                 [--uniqueness 15] [--threads N] [--save PREFIX] [--json]\n"
     "  Renders the world's trajectory (stereo_sim), computes SGM depth + free rays (stereo_depth), maps them\n"
     "  and reports precision (occupied voxels with static ground truth within one voxel), recall of static\n"
     "  surface voxels seen within max range, and for worlds with people the clearing of person voxels\n"

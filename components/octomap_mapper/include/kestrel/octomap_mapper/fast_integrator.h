@@ -39,6 +39,11 @@ struct IntegratorOptions {
   /// crossed by a free ray this frame: it makes moving objects disappear within a couple of frames.
   /// 0 = plain OctoMap behaviour (the result is then identical to insertPointCloud). Log-odds, <= 0.
   float dynamic_clear_log_odds = 0.0f;
+  /// Limits the dynamic clearing miss to voxels that some free ray of the frame passes within this
+  /// distance of the voxel's centre, in voxel edges (0.5 = the inscribed sphere); voxels that free
+  /// rays only clip keep the sensor's plain miss. 0 = every crossed voxel (the original rule).
+  /// Unused while dynamic_clear_log_odds == 0. Costs one extra scalar traversal of the frame's rays.
+  double dynamic_clear_core_radius = 0.0;
   /// Use the portable scalar ray kernel even where the AVX2 kernel could run (benchmarks, tests).
   bool force_scalar = false;
 };

@@ -42,6 +42,9 @@ struct MapperOptions {
   /// person who walks away is cleared within 2 frames even after many hits (3.47 - 2*2.0 < 0).
   /// 0 disables it: the map is then identical to OcTree::insertPointCloud.
   double dynamic_clear_log_odds = -2.0;
+  /// The dynamic clearing miss only applies where a free ray passes within this distance (voxel
+  /// edges) of the voxel's centre; rays that merely clip a voxel give the plain miss. 0 = any crossing.
+  double dynamic_clear_core_radius = 0.0;
   bool ground_filter = false;       ///< drop endpoints below ground_z (map frame) before insertion
   double ground_z = 0.05;           ///< metres, map frame
   int threads = 2;                  ///< ray-traversal workers
