@@ -29,8 +29,9 @@ LaunchFile load_launch_file(const std::string& path) {
   file.clock = root.get_choice("clock", "wall", {"wall", "data"});
   root.get_string("description", "");
   file.heartbeat_timeout_s = root.get_double("heartbeat_timeout_s", file.heartbeat_timeout_s, 0.0, 3600.0);
-  if (file.heartbeat_timeout_s > 0 && file.heartbeat_timeout_s < 1.05)
-    root.fail("heartbeat_timeout_s", "must exceed the 1 s heartbeat period (or be 0 to disable)");
+  if (file.heartbeat_timeout_s > 0 && file.heartbeat_timeout_s < 2 * rt::kStatsPeriodS)
+    root.fail("heartbeat_timeout_s", "must span at least two heartbeat periods (" +
+                                         std::to_string(2 * rt::kStatsPeriodS) + " s), or be 0 to disable");
   if (!root.has("processes")) root.fail("processes", "missing: a launch file lists at least one process");
   const YAML::Node processes = root.raw("processes");
   if (!processes.IsSequence() || processes.size() == 0)

@@ -26,7 +26,7 @@ struct LaunchFile {
   int domain_id = -1;
   std::string dds_config;  ///< resolved path or inline XML
   std::string clock = "wall";
-  double heartbeat_timeout_s = 1.5;  ///< supervisor: stall report after this long without stats (0 = off)
+  double heartbeat_timeout_s = 0.75;  ///< supervisor: stall report after this long without stats (0 = off)
   std::vector<ProcessSpec> processes;
 };
 

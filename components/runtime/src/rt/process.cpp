@@ -58,7 +58,7 @@ void ComponentHost::add(const ComponentSpec& spec) {
   instance.node->set_state(Node::State::kInactive);
   Node* node = instance.node.get();
   node->set_timer_gate(&all_active_);
-  context_.add_timer(1.0, &node->strand(), [node] { node->publish_stats(); });
+  context_.add_timer(kStatsPeriodS, &node->strand(), [node] { node->publish_stats(); });
   KLOG_INFO("launch", "configured " << spec.type << " '" << spec.name << "'");
   instances_.push_back(std::move(instance));
 }

@@ -15,6 +15,12 @@
 
 namespace kestrel::rt {
 
+/// Period of every component's `kestrel/stats` (ComponentStats) message, in seconds. It is the
+/// heartbeat: the supervisor reports a component whose stats stop (a stalled strand or a
+/// SIGSTOPped process) within heartbeat_timeout_s, which must span a few periods so one late
+/// message under load is not a false alarm.
+inline constexpr double kStatsPeriodS = 0.25;
+
 struct ComponentSpec {
   std::string type;
   std::string name;
