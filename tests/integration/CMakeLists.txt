@@ -136,3 +136,9 @@ if(TARGET kestrel_security_cli AND TARGET kestrel_dstar_planner_component)
     TIMEOUT 240)
   add_dependencies(security_integration_test kestrel)
 endif()
+
+if(TARGET kestrel_stereo_sim AND TARGET kestrel_stereo_depth)
+  # Kestrel's default SGM on rendered pairs of every shipped world vs the renderer's exact depth.
+  kestrel_test(sim_depth_accuracy_test SOURCES sim_depth_accuracy_test.cpp
+               DEPS kestrel_stereo_sim kestrel_stereo_depth TIMEOUT 300)
+endif()
