@@ -125,6 +125,11 @@ if(TARGET kestrel_mission_component AND TARGET kestrel_dstar_planner_component A
   add_dependencies(mission_compose_test kestrel)
   add_dependencies(mission_faults_test kestrel)
   add_dependencies(mission_netns_test kestrel)
+  if(TARGET kestrel_security_cli)
+    kestrel_test(security_mission_test SOURCES security_mission_test.cpp DEPS kestrel_mission_test_util
+                 TIMEOUT 1500 LABELS long)
+    add_dependencies(security_mission_test kestrel)
+  endif()
 endif()
 
 if(TARGET kestrel_security_cli AND TARGET kestrel_dstar_planner_component)

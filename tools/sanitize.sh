@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Sanitizer runs of the unit and integration tests (issue 11): ASan+UBSan and TSan builds in
+# build-asan/ and build-tsan/, each running `ctest -LE "long|browser"`.
+#
+#   tools/sanitize.sh [address|thread|all] [components]
+#
+# components: a KESTREL_COMPONENTS list (default: the runtime and the DDS components whose
+# integration tests exercise it). Cyclone DDS itself is not instrumented; reports whose stack is
+# entirely inside libddsc are suppressed (tools/sanitizers/*.supp), Kestrel frames never are.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+which="${1:-all}"
+components="${2:-runtime;demo;recorder;security;octomap_mapper;dstar_planner}"
+jobs="${KESTREL_JOBS:-2}"
+
+run_one() {
+  local kind="$1" dir="build-$2"
+  cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DKESTREL_SANITIZE="$kind" \
+    -DKESTREL_COMPONENTS="$components" \
+    $(command -v ccache >/dev/null && echo -DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
+  cmake --build "$dir" -j"$jobs"
+  ctest --test-dir "$dir" -LE "long|browser" -j"$jobs" --output-on-failure
+}
+
+export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1"
+export LSAN_OPTIONS="suppressions=$PWD/tools/sanitizers/lsan.supp:print_suppressions=0"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+export TSAN_OPTIONS="suppressions=$PWD/tools/sanitizers/tsan.supp:halt_on_error=1:second_deadlock_stack=1"
+
+case "$which" in
+  address) run_one address asan ;;
+  thread) run_one thread tsan ;;
+  all) run_one address asan; run_one thread tsan ;;
+  *) echo "usage: tools/sanitize.sh [address|thread|all] [components]" >&2; exit 2 ;;
+esac
