@@ -126,8 +126,9 @@ if(TARGET kestrel_mission_component AND TARGET kestrel_dstar_planner_component A
   add_dependencies(mission_faults_test kestrel)
   add_dependencies(mission_netns_test kestrel)
   if(TARGET kestrel_security_cli)
+    # ~20 s on an idle machine: part of the default test run.
     kestrel_test(security_mission_test SOURCES security_mission_test.cpp DEPS kestrel_mission_test_util
-                 TIMEOUT 1500 LABELS long)
+                 TIMEOUT 900)
     add_dependencies(security_mission_test kestrel)
   endif()
 endif()
