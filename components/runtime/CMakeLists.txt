@@ -28,7 +28,7 @@ if(TARGET kestrel_rt)
 endif()
 if(TARGET kestrel_rt)
   # Message <-> cv::Mat / Eigen / calibration conversions for component adapters.
-  kestrel_library(kestrel_rt_convert SOURCES src/convert/convert.cpp DEPS kestrel_rt opencv_core Eigen3::Eigen)
+  kestrel_library(kestrel_rt_convert SOURCES src/convert/convert.cpp DEPS kestrel_rt opencv_core opencv_imgproc Eigen3::Eigen)
 endif()
 if(TARGET rt_test)
   find_program(VALGRIND_PROGRAM valgrind)

@@ -47,30 +47,6 @@ using Graph = kestrel_msg_dds__Graph_;
 constexpr const char* kInput = "stereo/frame";
 constexpr size_t kMaxDistinctLogged = 32;  // distinct drop reasons logged; later ones are only counted
 
-cv::Mat camera_image(const sensor_msgs_msg_dds__Image_& image, const std::string& field) {
-  const cv::Mat view = rt::image_view(image, field);
-  if (view.depth() != CV_8U)
-    throw InputError(kInput, field + ".encoding", "'" + rt::get_string(image.encoding) + "' is not an 8-bit image");
-  if (view.channels() == 3 && rt::get_string(image.encoding) == "rgb8") {
-    cv::Mat bgr;
-    cv::cvtColor(view, bgr, cv::COLOR_RGB2BGR);
-    return bgr;
-  }
-  return view;
-}
-
-// The CameraInfo fields the VO and the rectifier depend on.
-std::vector<double> camera_signature(const Frame& f) {
-  std::vector<double> s = {f.rectified ? 1.0 : 0.0, f.baseline};
-  for (const sensor_msgs_msg_dds__CameraInfo_* info : {&f.left_info, &f.right_info}) {
-    s.insert(s.end(), {static_cast<double>(info->width), static_cast<double>(info->height)});
-    s.insert(s.end(), std::begin(info->k), std::end(info->k));
-    s.insert(s.end(), std::begin(info->p), std::end(info->p));
-    for (uint32_t i = 0; i < info->d._length; ++i) s.push_back(info->d._buffer[i]);
-  }
-  return s;
-}
-
 void fill_information(double (&out)[36], const Matrix6d& m) {
   for (int i = 0; i < 6; ++i)
     for (int j = 0; j < 6; ++j) out[i * 6 + j] = m(i, j);
@@ -138,8 +114,8 @@ class GraphSlamComponent : public rt::Component {
   void on_frame(const Frame& f) {
     rt::ScopedTimer total(node_->timing("total"));
     try {
-      const cv::Mat left_raw = camera_image(f.left, "left");
-      const cv::Mat right_raw = camera_image(f.right, "right");
+      const cv::Mat left_raw = rt::camera_image(f.left, kInput, "left");
+      const cv::Mat right_raw = rt::camera_image(f.right, kInput, "right");
       ensure_pipeline(f);
       cv::Mat left, right;
       rectifier_->rectify(left_raw, right_raw, &left, &right);
@@ -210,7 +186,7 @@ class GraphSlamComponent : public rt::Component {
   // Builds the rectifier, the VO and (once) the SLAM from the frame's CameraInfos. Throws
   // before replacing anything, so a bad calibration leaves the running pipeline intact.
   void ensure_pipeline(const Frame& f) {
-    std::vector<double> signature = camera_signature(f);
+    std::vector<double> signature = rt::camera_signature(f);
     if (vo_ && signature == signature_) return;
     auto rectifier = std::make_unique<stereo::Rectifier>(rt::calibration_from_frame(f, kInput));
     const StereoCalibration& calib = rectifier->rectified_calibration();

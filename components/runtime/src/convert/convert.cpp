@@ -1,5 +1,7 @@
 #include "kestrel/rt/convert.h"
 
+#include <opencv2/imgproc.hpp>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -239,6 +241,31 @@ std::vector<Eigen::Vector3d> path_points(const nav_msgs_msg_dds__Path_& path, co
     out.push_back(v);
   }
   return out;
+}
+
+cv::Mat camera_image(const sensor_msgs_msg_dds__Image_& image, const std::string& source, const std::string& field) {
+  const cv::Mat view = image_view(image, source + "." + field);
+  if (view.depth() != CV_8U)
+    throw InputError(source, field + ".encoding", "'" + get_string(image.encoding) + "' is not an 8-bit camera image");
+  if (view.channels() == 3 && get_string(image.encoding) == "rgb8") {
+    cv::Mat bgr;
+    cv::cvtColor(view, bgr, cv::COLOR_RGB2BGR);
+    return bgr;
+  }
+  return view;
+}
+
+std::vector<double> camera_signature(const kestrel_msg_dds__StereoFrame_& f) {
+  std::vector<double> s = {f.rectified ? 1.0 : 0.0, f.baseline};
+  for (const sensor_msgs_msg_dds__CameraInfo_* info : {&f.left_info, &f.right_info}) {
+    s.insert(s.end(), {static_cast<double>(info->width), static_cast<double>(info->height)});
+    s.insert(s.end(), std::begin(info->k), std::end(info->k));
+    s.insert(s.end(), std::begin(info->r), std::end(info->r));
+    s.insert(s.end(), std::begin(info->p), std::end(info->p));
+    for (uint32_t i = 0; i < info->d._length; ++i) s.push_back(info->d._buffer[i]);
+    s.push_back(static_cast<double>(info->d._length));
+  }
+  return s;
 }
 
 }  // namespace kestrel::rt

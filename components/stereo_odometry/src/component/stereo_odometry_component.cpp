@@ -31,34 +31,6 @@ using Tf = tf2_msgs_msg_dds__TFMessage_;
 constexpr const char* kInput = "stereo/frame";
 constexpr size_t kMaxDistinctLogged = 32;  // distinct drop reasons logged; later ones are only counted
 
-// 8-bit grey (or BGR) image of one side of the frame; the library converts BGR itself.
-cv::Mat camera_image(const sensor_msgs_msg_dds__Image_& image, const std::string& field) {
-  const cv::Mat view = rt::image_view(image, field);
-  if (view.depth() != CV_8U)
-    throw InputError(kInput, field + ".encoding",
-                     "'" + rt::get_string(image.encoding) + "' is not an 8-bit camera image");
-  if (view.channels() == 3 && rt::get_string(image.encoding) == "rgb8") {
-    cv::Mat bgr;
-    cv::cvtColor(view, bgr, cv::COLOR_RGB2BGR);
-    return bgr;
-  }
-  return view;
-}
-
-// The CameraInfo fields the VO and the rectifier depend on; any change rebuilds them.
-std::vector<double> camera_signature(const Frame& f) {
-  std::vector<double> s = {f.rectified ? 1.0 : 0.0, f.baseline};
-  for (const sensor_msgs_msg_dds__CameraInfo_* info : {&f.left_info, &f.right_info}) {
-    s.insert(s.end(), {static_cast<double>(info->width), static_cast<double>(info->height)});
-    s.insert(s.end(), std::begin(info->k), std::end(info->k));
-    s.insert(s.end(), std::begin(info->r), std::end(info->r));
-    s.insert(s.end(), std::begin(info->p), std::end(info->p));
-    for (uint32_t i = 0; i < info->d._length; ++i) s.push_back(info->d._buffer[i]);
-    s.push_back(static_cast<double>(info->d._length));
-  }
-  return s;
-}
-
 // T_base_camera from 9 (rotation, row-major) or 16 (homogeneous, row-major) numbers.
 Eigen::Isometry3d parse_T_base_camera(const Parameters& p, const Eigen::Isometry3d& fallback) {
   const std::vector<double> v = p.get_doubles("T_base_camera", {});
@@ -131,8 +103,8 @@ class StereoOdometryComponent : public rt::Component {
   void on_frame(const Frame& f) {
     rt::ScopedTimer total(node_->timing("total"));
     try {
-      const cv::Mat left_raw = camera_image(f.left, "left");
-      const cv::Mat right_raw = camera_image(f.right, "right");
+      const cv::Mat left_raw = rt::camera_image(f.left, kInput, "left");
+      const cv::Mat right_raw = rt::camera_image(f.right, kInput, "right");
       const int64_t stamp_ns = rt::to_ns(f.header.stamp);
       ensure_odometry(f);
       cv::Mat left, right;
@@ -177,7 +149,7 @@ class StereoOdometryComponent : public rt::Component {
   // Builds (or rebuilds on a calibration change) the rectifier and the VO. Throws before
   // replacing anything, so a bad calibration leaves the previous VO intact.
   void ensure_odometry(const Frame& f) {
-    std::vector<double> signature = camera_signature(f);
+    std::vector<double> signature = rt::camera_signature(f);
     if (vo_ && signature == signature_) return;
     const StereoCalibration calib = rt::calibration_from_frame(f, kInput);
     auto rectifier = std::make_unique<stereo::Rectifier>(calib);

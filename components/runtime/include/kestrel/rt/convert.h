@@ -18,6 +18,9 @@ namespace kestrel::rt {
 /// Wraps the message's pixels without copying (valid while the message lives). Supports
 /// mono8, rgb8/bgr8, 32FC1. `source` names the topic for errors.
 cv::Mat image_view(const sensor_msgs_msg_dds__Image_& image, const std::string& source);
+/// An 8-bit camera image for feature extraction: mono8 as a view, bgr8 as a view, rgb8
+/// converted to BGR (OpenCV's order). Throws InputError (source, `field`.encoding) otherwise.
+cv::Mat camera_image(const sensor_msgs_msg_dds__Image_& image, const std::string& source, const std::string& field);
 /// Copies `mat` (CV_8UC1 -> mono8, CV_8UC3 -> `color_encoding`, CV_32FC1 -> 32FC1) into `image`.
 void fill_image(sensor_msgs_msg_dds__Image_& image, const cv::Mat& mat, int64_t stamp_ns, const std::string& frame_id,
                 const std::string& color_encoding = "bgr8");
@@ -25,6 +28,9 @@ void fill_image(sensor_msgs_msg_dds__Image_& image, const cv::Mat& mat, int64_t 
 // --- calibration ------------------------------------------------------------------------
 void fill_camera_infos(sensor_msgs_msg_dds__CameraInfo_& left, sensor_msgs_msg_dds__CameraInfo_& right,
                        const StereoCalibration& calibration, int64_t stamp_ns, const std::string& frame_id);
+/// Every StereoFrame field a consumer's rectifier / calibration depends on (rectified flag,
+/// baseline, both cameras' size, K, R, P, D): compare two signatures to detect a calibration change.
+std::vector<double> camera_signature(const kestrel_msg_dds__StereoFrame_& frame);
 /// Rectified model from a frame's camera infos (fx, fy, cx, cy from left P; baseline from
 /// right P's Tx = -fx * B); raw K/D/R kept when the frame is not rectified.
 StereoCalibration calibration_from_frame(const kestrel_msg_dds__StereoFrame_& frame, const std::string& source);
