@@ -150,7 +150,7 @@ TEST(RecordPlay, RecordsALateTopicPlaysItBackInOrderAndPlaysTheIntactPartOfATrun
 // dropped live but kept in the replay (the timeout is wall time).
 std::string mapper_yaml(const std::string& autosave) {
   return "      - type: octomap_mapper\n        name: octomap_mapper\n"
-         "        parameters: {resolution: 0.1, max_range: 7.0, threads: 1, match_timeout_s: 10, "
+         "        parameters: {resolution: 0.1, max_range: 7.0, threads: 1, match_timeout_s: 10, input_qos: keep_all, "
          "autosave_period_s: 3600, autosave_path: \"" +
          autosave + "\"}\n";
 }

@@ -68,6 +68,9 @@ class OctomapMapperComponent : public rt::Component {
     // bounded history: deltas can be ~1 MB each, a 1000-deep history would hold ~1 GB.
     const int delta_history = static_cast<int>(p.get_int("delta_history", 64, 1, 1000));
     use_rays_ = !rays_topic.empty();
+    // Clouds are best effort by default (a late cloud is worth less than the next one); a
+    // lossless pipeline (lockstep, record/replay equality) asks for `state` or `keep_all`.
+    const rt::Qos cloud_qos = rt::Qos::by_name(p.get_choice("input_qos", "sensor", {"sensor", "state", "keep_all"}));
 
     mapper_ = std::make_unique<Mapper>(options);  // may load load_path (a file read)
     session_ = random_session();
@@ -76,10 +79,10 @@ class OctomapMapperComponent : public rt::Component {
     snapshot_pub_ = node.create_publisher<SnapshotMsg>("map/snapshot", rt::Qos::map());
     if (publish_octomap_full_) octomap_pub_ = node.create_publisher<OctomapMsg>("octomap_full", rt::Qos::map());
 
-    points_sub_ = node.create_subscription<Cloud>(points_topic, rt::Qos::sensor(),
+    points_sub_ = node.create_subscription<Cloud>(points_topic, cloud_qos,
                                                   [this](const rt::MessagePtr<Cloud>& m) { on_cloud(m, false); });
     if (use_rays_)
-      rays_sub_ = node.create_subscription<Cloud>(rays_topic, rt::Qos::sensor(),
+      rays_sub_ = node.create_subscription<Cloud>(rays_topic, cloud_qos,
                                                   [this](const rt::MessagePtr<Cloud>& m) { on_cloud(m, true); });
     if (!camera_pose_topic.empty()) {
       camera_pose_sub_ = node.create_subscription<PoseStamped>(
