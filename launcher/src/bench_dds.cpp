@@ -523,10 +523,8 @@ SecureRow measure_two_process(rt::Context& ctx, int domain, double duration) {
 }
 
 std::string base_config_from_env() {
-  const char* uri = std::getenv("CYCLONEDDS_URI");
-  std::string s = uri ? uri : "";
-  if (s.rfind("file://", 0) == 0) s = s.substr(7);
-  if (s.empty() || s.find(',') != std::string::npos || s.find('<') != std::string::npos)
+  const std::string s = security::base_config_from_environment();
+  if (s.empty())
     throw cli::UsageError("--secure derives the secure config from the file in CYCLONEDDS_URI: run with "
                           "CYCLONEDDS_URI=file://$PWD/config/cyclonedds/loopback.xml");
   return s;

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <filesystem>
@@ -96,6 +97,14 @@ void sign_document(const std::string& openssl, const fs::path& dir, const std::s
 }
 
 }  // namespace
+
+std::string base_config_from_environment() {
+  const char* uri = std::getenv("CYCLONEDDS_URI");
+  std::string s = uri ? uri : "";
+  if (s.rfind("file://", 0) == 0) s = s.substr(7);
+  if (s.find(',') != std::string::npos || s.find('<') != std::string::npos) return "";
+  return s;
+}
 
 KeystoreResult create_keystore(const std::string& directory, const KeystoreOptions& o) {
   if (o.roles.empty()) throw std::invalid_argument("security init: no roles");

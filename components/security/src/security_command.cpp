@@ -1,6 +1,5 @@
 // `kestrel security init DIR`: key store and per-role Cyclone configs for DDS-Security.
 #include <cstdio>
-#include <cstdlib>
 #include <iostream>
 #include <stdexcept>
 #include <string>
@@ -13,18 +12,6 @@
 namespace {
 
 namespace sec = kestrel::security;
-
-// The base Cyclone config: --base, else the file CYCLONEDDS_URI names, so the secure config keeps
-// the network settings (interfaces, peers, buffers) the user already runs with.
-std::string default_base_config() {
-  const char* uri = std::getenv("CYCLONEDDS_URI");
-  if (uri && *uri) {
-    std::string s = uri;
-    if (s.rfind("file://", 0) == 0) s = s.substr(7);
-    if (s.find(',') == std::string::npos && s.find('<') == std::string::npos) return s;
-  }
-  return "";
-}
 
 sec::DomainRange parse_domains(const std::string& text) {
   sec::DomainRange r;
@@ -60,7 +47,7 @@ int run_security_init(const std::vector<std::string>& argv) {
   o.domains = parse_domains(args.get("domains", "0-230"));
   o.validity_days = static_cast<int>(args.get_int("days", 365));
   o.overwrite = args.flag("force");
-  o.base_config_path = args.get("base", default_base_config());
+  o.base_config_path = args.get("base", sec::base_config_from_environment());
   if (o.base_config_path.empty())
     throw kestrel::cli::UsageError("no base Cyclone config: pass --base FILE (e.g. config/cyclonedds/flight.xml) "
                                    "or set CYCLONEDDS_URI=file://...");

@@ -31,6 +31,11 @@ struct KeystoreResult {
   std::vector<std::string> role_configs; ///< absolute paths of <role>.xml, in role order
 };
 
+/// The Cyclone XML file named by $CYCLONEDDS_URI (a single `file://` URI or path), the natural base
+/// for role configs: the secure config then keeps the network settings the user already runs
+/// with. Empty when the variable is unset or holds inline XML or a list.
+std::string base_config_from_environment();
+
 /// Creates the key store. Throws kestrel::InputError naming the file for a bad base config,
 /// and std::runtime_error with openssl's own message when a step fails. A DIR that already holds
 /// a key store is refused unless `overwrite`.
