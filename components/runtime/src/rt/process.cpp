@@ -58,7 +58,7 @@ void ComponentHost::add(const ComponentSpec& spec) {
   instance.node->set_state(Node::State::kInactive);
   Node* node = instance.node.get();
   node->set_timer_gate(&all_active_);
-  context_.add_timer(kStatsPeriodS, &node->strand(), [node] { node->publish_stats(); });
+  instance.stats_timer = context_.add_timer(kStatsPeriodS, &node->strand(), [node] { node->publish_stats(); });
   KLOG_INFO("launch", "configured " << spec.type << " '" << spec.name << "'");
   instances_.push_back(std::move(instance));
 }
@@ -110,6 +110,7 @@ void ComponentHost::shutdown_all() {
     node->strand().drain();
   }
   for (auto it = instances_.rbegin(); it != instances_.rend(); ++it) {
+    context_.cancel_timer(it->stats_timer);
     it->node->strand().stop();
     it->component.reset();
     it->node.reset();

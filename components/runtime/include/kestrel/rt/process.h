@@ -50,6 +50,9 @@ class ComponentHost {
   struct Instance {
     std::unique_ptr<Node> node;
     std::unique_ptr<Component> component;
+    // The stats heartbeat posts to the node's strand from the context's timer thread: cancelled
+    // before the node is destroyed, or that thread posts into freed memory.
+    Context::TimerId stats_timer = 0;
   };
   Context& context_;
   Clock clock_;
