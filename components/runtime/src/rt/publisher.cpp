@@ -7,11 +7,24 @@
 
 #include "kestrel/common/log.h"
 
+#if defined(__SANITIZE_THREAD__)
+#include <sanitizer/tsan_interface.h>
+// Cyclone DDS is not instrumented: it hands the listener argument to its own threads through its
+// own atomics, which TSan cannot see. These mark that hand-off (release before the writer exists,
+// acquire first thing in each listener), so TSan orders the listener after construction.
+#define KESTREL_TSAN_RELEASE(p) __tsan_release(p)
+#define KESTREL_TSAN_ACQUIRE(p) __tsan_acquire(p)
+#else
+#define KESTREL_TSAN_RELEASE(p) ((void)(p))
+#define KESTREL_TSAN_ACQUIRE(p) ((void)(p))
+#endif
+
 namespace kestrel::rt {
 
 namespace {
 void on_offered_incompatible_qos(dds_entity_t writer, const dds_offered_incompatible_qos_status_t status,
                                  void* arg) {
+  KESTREL_TSAN_ACQUIRE(arg);
   const auto* topic = &static_cast<const PublisherBase*>(arg)->topic();
   KLOG_ERROR("dds", "incompatible QoS on '" << *topic << "': a reader requested more than this writer offers "
                                             << "(policy id " << status.last_policy_id << ", "
@@ -60,8 +73,10 @@ PublisherBase::PublisherBase(Context& context, std::string topic, const dds_topi
   dds_listener_t* listener = dds_create_listener(this);
   dds_lset_offered_incompatible_qos(listener, on_offered_incompatible_qos);
   dds_lset_publication_matched(listener, [](dds_entity_t, const dds_publication_matched_status_t st, void* arg) {
+    KESTREL_TSAN_ACQUIRE(arg);
     static_cast<PublisherBase*>(arg)->remote_matched_.store(st.current_count);
   });
+  KESTREL_TSAN_RELEASE(this);
   {
     std::lock_guard<std::mutex> lock(writer_creation_mutex());
     if (qos_.batch) dds_write_set_batch(true);
