@@ -6,7 +6,9 @@ add_executable(kestrel ${KESTREL_LAUNCHER_SOURCES})
 target_include_directories(kestrel PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(kestrel PRIVATE kestrel_common ${KESTREL_ALL_PLUGINS})
 if(TARGET kestrel_rt)
-  target_link_libraries(kestrel PRIVATE kestrel_rt)
+  # The supervisor uses the message helpers of convert.h (and with them OpenCV's headers), which
+  # no plugin brings in when only runtime;demo are built.
+  target_link_libraries(kestrel PRIVATE kestrel_rt kestrel_rt_convert)
 endif()
 kestrel_warnings(kestrel)
 if(TARGET kestrel_security)
