@@ -11,15 +11,17 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 which="${1:-all}"
 components="${2:-runtime;demo;recorder;security;octomap_mapper;dstar_planner}"
-jobs="${KESTREL_JOBS:-2}"
+# One job by default: the machine is shared (KESTREL_JOBS overrides).
+jobs="${KESTREL_JOBS:-1}"
+nice="nice -n ${KESTREL_NICE:-5}"
 
 run_one() {
   local kind="$1" dir="build-$2"
   cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DKESTREL_SANITIZE="$kind" \
     -DKESTREL_COMPONENTS="$components" \
     $(command -v ccache >/dev/null && echo -DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
-  cmake --build "$dir" -j"$jobs"
-  ctest --test-dir "$dir" -LE "long|browser" -j"$jobs" --output-on-failure
+  $nice cmake --build "$dir" -j"$jobs"
+  $nice ctest --test-dir "$dir" -LE "long|browser" -j"$jobs" --output-on-failure
 }
 
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1"
