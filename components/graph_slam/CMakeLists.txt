@@ -1,7 +1,7 @@
 # Graph SLAM back-end: incremental vocabulary, Bayesian loop closure, PnP verification,
 # Ceres pose-graph optimisation, persistence. Pure library (no DDS).
 kestrel_library(kestrel_graph_slam
-  SOURCES src/pose_graph.cpp src/vocabulary.cpp src/loop_closure.cpp src/graph_slam.cpp src/map_io.cpp
+  SOURCES src/pose_graph.cpp src/vocabulary.cpp src/loop_closure.cpp src/graph_slam.cpp src/loop_consistency.cpp src/map_io.cpp
           src/statistics.cpp src/synthetic.cpp
   DEPS kestrel_common Eigen3::Eigen Ceres::ceres opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d
        opencv_flann)
@@ -11,6 +11,7 @@ kestrel_plugin(kestrel_graph_slam_cli SOURCES src/cli/slam_commands.cpp
 kestrel_test(graph_slam_pose_graph_test SOURCES test/pose_graph_test.cpp DEPS kestrel_graph_slam)
 kestrel_test(graph_slam_loop_closure_test SOURCES test/loop_closure_test.cpp DEPS kestrel_graph_slam)
 kestrel_test(graph_slam_test SOURCES test/graph_slam_test.cpp DEPS kestrel_graph_slam)
+kestrel_test(graph_slam_consistency_test SOURCES test/loop_consistency_test.cpp DEPS kestrel_graph_slam)
 kestrel_test(graph_slam_trees_test SOURCES test/graph_slam_trees_test.cpp DEPS kestrel_graph_slam)
 kestrel_test(graph_slam_map_test SOURCES test/graph_slam_map_test.cpp DEPS kestrel_graph_slam)
 # `kestrel slam run` needs the VO, the dataset readers, the rectifier and the evaluation library.
@@ -25,6 +26,11 @@ function(kestrel_graph_slam_add_run_cli)
       kestrel_datasets kestrel_stereo_depth kestrel_evaluation nlohmann_json::nlohmann_json)
     kestrel_warnings(kestrel_graph_slam_run_cli)
     target_link_libraries(kestrel PRIVATE kestrel_graph_slam_run_cli)
+  endif()
+  # Loop precision on a rendered sequence: renderer -> VO -> SLAM in one process (~30 s idle).
+  if(TARGET kestrel_stereo_odometry AND TARGET kestrel_stereo_sim)
+    kestrel_test(graph_slam_rendered_test SOURCES ${KESTREL_GRAPH_SLAM_DIR}/test/graph_slam_rendered_test.cpp
+      DEPS kestrel_graph_slam kestrel_stereo_odometry kestrel_stereo_sim)
   endif()
 endfunction()
 cmake_language(DEFER DIRECTORY ${CMAKE_SOURCE_DIR} CALL kestrel_graph_slam_add_run_cli)

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <opencv2/calib3d.hpp>
 #include <unordered_map>
 
@@ -113,6 +114,28 @@ Matrix6d pnp_covariance(const std::vector<cv::Point3f>& object, const std::vecto
   return 0.5 * (cov + cov.transpose());
 }
 
+// The PnP transform must agree with where the graph already puts the candidate relative to the
+// query (loop_consistency.h). Fills the event's gate fields and, on failure, its reason.
+bool passes_consistency_gate(const PoseGraph& graph, const ConsistencyGateOptions& options,
+                             RelativePoseUncertainty& uncertainty, LoopClosureEvent& ev,
+                             const Matrix6d& loop_covariance) {
+  const ConsistencyCheck c = check_loop_consistency(graph, ev.candidate_node, ev.query_node, ev.T_candidate_query,
+                                                    loop_covariance, options, uncertainty);
+  if (!c.applicable) return true;  // not connected (first loop to a loaded map): nothing to compare with
+  ev.consistency_chi2 = c.chi2;
+  ev.consistency_path_edges = c.path.edges;
+  ev.prediction_sigma_m = std::sqrt(c.path.covariance.topLeftCorner<3, 3>().trace());
+  if (c.consistent) return true;
+  char buf[200];
+  std::snprintf(buf, sizeof buf,
+                "inconsistent with the graph (chi2 %.1f > %.2f; %.2f m / %.1f deg from the prediction, "
+                "prediction sigma %.2f m over %d edges)",
+                c.chi2, options.chi2_threshold, c.error.head<3>().norm(),
+                c.error.tail<3>().norm() * 180.0 / M_PI, ev.prediction_sigma_m, c.path.edges);
+  ev.reason = buf;
+  return false;
+}
+
 }  // namespace
 
 Eigen::Isometry3d default_base_to_camera() {
@@ -140,6 +163,30 @@ std::vector<Eigen::Isometry3d> GraphSlam::poses() const { return impl_->graph.po
 Eigen::Isometry3d GraphSlam::T_map_odom() const { return impl_->T_map_odom; }
 bool GraphSlam::localized() const { return impl_->localized; }
 const std::vector<LoopClosureEvent>& GraphSlam::loop_events() const { return impl_->events; }
+
+LoopCounts GraphSlam::loop_counts() const {
+  LoopCounts c;
+  for (const auto& e : impl_->events) {
+    ++c.hypotheses;
+    switch (e.outcome) {
+      case LoopOutcome::kRejectedByGeometry: ++c.rejected_by_geometry; break;
+      case LoopOutcome::kRejectedByConsistency: ++c.rejected_by_consistency; break;
+      case LoopOutcome::kAccepted: ++c.accepted; break;
+      case LoopOutcome::kSwitchedOff: ++c.switched_off; break;
+    }
+  }
+  return c;
+}
+
+const char* to_string(LoopOutcome outcome) {
+  switch (outcome) {
+    case LoopOutcome::kRejectedByGeometry: return "rejected_by_geometry";
+    case LoopOutcome::kRejectedByConsistency: return "rejected_by_consistency";
+    case LoopOutcome::kAccepted: return "accepted";
+    case LoopOutcome::kSwitchedOff: return "switched_off";
+  }
+  return "unknown";
+}
 const std::vector<NodeStatistics>& GraphSlam::statistics() const { return impl_->stats; }
 const IncrementalVocabulary& GraphSlam::vocabulary() const { return impl_->vocabulary; }
 const GraphSlamOptions& GraphSlam::options() const { return impl_->options; }
@@ -157,6 +204,14 @@ size_t GraphSlam::memory_bytes() const {
 OptimizationSummary GraphSlam::optimize() {
   auto& s = *impl_;
   const OptimizationSummary summary = s.graph.optimize(s.options.optimizer);
+  if (summary.loops_switched_off > 0) {
+    for (auto& ev : s.events) {
+      if (ev.outcome != LoopOutcome::kAccepted || ev.edge < 0 || s.graph.edges()[ev.edge].active) continue;
+      ev.accepted = false;
+      ev.outcome = LoopOutcome::kSwitchedOff;
+      ev.reason = "switched off by the pose-graph consistency check";
+    }
+  }
   if (s.last_node_in_session >= 0 && s.localized) {
     const Node& last = s.nodes[s.last_node_in_session];
     s.T_map_odom = s.graph.pose(s.last_node_in_session) * last.T_odom_base.inverse();
@@ -305,8 +360,12 @@ SlamOutput GraphSlam::process(const Keyframe& kf) {
         ev.T_candidate_query = T_bc * T_cur_old.inverse() * T_bc.inverse();
         if (!ev.T_candidate_query.matrix().allFinite()) {
           ev.reason = "PnP pose is not finite";
+        } else if (s.options.consistency.enabled &&
+                   !passes_consistency_gate(s.graph, s.options.consistency, s.uncertainty, ev, loop_covariance)) {
+          ev.outcome = LoopOutcome::kRejectedByConsistency;
         } else {
           ev.accepted = true;
+          ev.outcome = LoopOutcome::kAccepted;
           ev.reason = "accepted";
         }
       }
@@ -330,14 +389,17 @@ SlamOutput GraphSlam::process(const Keyframe& kf) {
         KLOG_INFO("graph_slam", "relocalised node " << index << " against map node " << ev.candidate_node);
       }
       s.graph.add_edge(e);
+      ev.edge = static_cast<int>(s.graph.num_edges()) - 1;
       if (s.options.optimize_on_loop) {
         const auto t_opt = Clock::now();
         const OptimizationSummary sum = optimize();
         st.optimization_ms = ms_since(t_opt);
         out.optimized = true;
-        // The consistency gate may have switched the new loop off.
+        // The back end's chi2 gate may have switched the new loop off (earlier ones are
+        // updated by optimize()).
         if (!s.graph.edges().back().active) {
           ev.accepted = false;
+          ev.outcome = LoopOutcome::kSwitchedOff;
           ev.reason = "switched off by the pose-graph consistency check";
         }
         (void)sum;
@@ -349,6 +411,7 @@ SlamOutput GraphSlam::process(const Keyframe& kf) {
       KLOG_INFO("graph_slam", "loop hypothesis " << ev.candidate_node << " -> " << index << " rejected: "
                                                  << ev.reason);
     }
+    st.loop_outcome = static_cast<int>(ev.outcome);
     out.loop = ev;
     s.events.push_back(ev);
   }

@@ -11,6 +11,7 @@ struct GraphSlam::Impl {
   InvertedIndex index;
   LoopClosureFilter filter;
   PoseGraph graph;
+  RelativePoseUncertainty uncertainty;  // edge covariance cache for the loop consistency gate
   std::vector<Node> nodes;
   std::vector<int> signature_node;  // signature -> node index
   std::vector<LoopClosureEvent> events;

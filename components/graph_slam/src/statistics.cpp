@@ -12,7 +12,7 @@ namespace kestrel::graph_slam {
 namespace {
 const char* kHeader =
     "node,stamp,features,in_dictionary,vocabulary_size,keypoint_ms,descriptor_ms,signature_ms,loop_closure_ms,"
-    "optimization_ms,total_ms,loop_candidate,posterior,loop_accepted";
+    "optimization_ms,total_ms,loop_candidate,posterior,loop_accepted,loop_outcome";
 }
 
 void GraphSlam::write_statistics_csv(const std::string& path) const {
@@ -21,10 +21,10 @@ void GraphSlam::write_statistics_csv(const std::string& path) const {
   out << kHeader << '\n';
   char line[512];
   for (const auto& s : statistics()) {
-    std::snprintf(line, sizeof line, "%d,%.6f,%d,%d,%zu,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d,%.6f,%d\n", s.node, s.stamp,
+    std::snprintf(line, sizeof line, "%d,%.6f,%d,%d,%zu,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%d,%.6f,%d,%d\n", s.node, s.stamp,
                   s.features, s.in_dictionary ? 1 : 0, s.vocabulary_size, s.keypoint_ms, s.descriptor_ms,
                   s.signature_ms, s.loop_closure_ms, s.optimization_ms, s.total_ms, s.loop_candidate, s.posterior,
-                  s.loop_accepted ? 1 : 0);
+                  s.loop_accepted ? 1 : 0, s.loop_outcome);
     out << line;
   }
 }
@@ -48,7 +48,9 @@ std::vector<NodeStatistics> read_statistics_csv(const std::string& path) {
     if (!(ss >> s.node >> s.stamp >> s.features >> in_dict >> s.vocabulary_size >> s.keypoint_ms >> s.descriptor_ms >>
           s.signature_ms >> s.loop_closure_ms >> s.optimization_ms >> s.total_ms >> s.loop_candidate >> s.posterior >>
           accepted))
-      throw InputError(path, "row", "expected 14 numeric columns", lineno);
+      throw InputError(path, "row", "expected 14 or 15 numeric columns", lineno);
+    // Column 15 (loop_outcome) is absent in files written before the consistency gate existed.
+    if (!(ss >> s.loop_outcome)) s.loop_outcome = -1;
     s.in_dictionary = in_dict != 0;
     s.loop_accepted = accepted != 0;
     out.push_back(s);

@@ -17,23 +17,11 @@ using namespace kestrel::graph_slam::testing;
 TEST(GraphSlam, RepeatedSignaturesWithoutGeometryAreRejected) {
   // "Four identical trees": later images repeat earlier descriptors exactly, but the 3D layout
   // is shuffled, so no rigid motion explains the matches.
-  SyntheticWorldOptions w;
-  w.laps = 0.8;
-  w.keyframes_per_lap = 100;
-  w.max_features = 200;
+  const SyntheticWorldOptions w = short_lap_world();
   SyntheticSequence seq = make_synthetic_sequence(w);
   std::mt19937 rng(9);
   const size_t n = seq.keyframes.size();
-  for (int k = 0; k < 40; ++k) {
-    Keyframe copy = seq.keyframes[10 + (k % 4)];  // four identical "trees", over and over
-    Keyframe& last = seq.keyframes.back();
-    copy.id = static_cast<int64_t>(n + k);
-    copy.stamp = last.stamp + 0.5;
-    copy.T_odom_base = last.T_odom_base;
-    copy.T_odom_base.translation().x() += 0.5;
-    std::shuffle(copy.points_camera.begin(), copy.points_camera.end(), rng);
-    seq.keyframes.push_back(copy);
-  }
+  append_repeated_scenes(seq, 40, &rng);
   GraphSlam slam(options_for(w));
   for (const auto& kf : seq.keyframes) slam.process(kf);
   size_t hypotheses = 0;

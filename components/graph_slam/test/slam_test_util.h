@@ -1,7 +1,9 @@
 // Helpers shared by the GraphSlam test files.
 #pragma once
 
+#include <algorithm>
 #include <filesystem>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -20,6 +22,33 @@ inline GraphSlamOptions options_for(const SyntheticWorldOptions& w) {
   GraphSlamOptions o;
   o.camera = w.camera;
   return o;
+}
+
+/// 0.8 lap of the default world at 100 keyframes per lap, 200 features (the repeated-scene tests).
+inline SyntheticWorldOptions short_lap_world() {
+  SyntheticWorldOptions w;
+  w.laps = 0.8;
+  w.keyframes_per_lap = 100;
+  w.max_features = 200;
+  return w;
+}
+
+/// Appends `count` copies of keyframes 10..13 (four look-alike scenes, over and over), each
+/// 0.5 m further along x from the last keyframe. With `shuffle_rng` the 3D points of each copy
+/// are shuffled (same appearance, no rigid geometry); without, the copy is geometrically exact
+/// (a repeated texture tile that PnP verifies).
+inline void append_repeated_scenes(SyntheticSequence& seq, int count, std::mt19937* shuffle_rng) {
+  const size_t n = seq.keyframes.size();
+  for (int k = 0; k < count; ++k) {
+    Keyframe copy = seq.keyframes[10 + (k % 4)];
+    const Keyframe& last = seq.keyframes.back();
+    copy.id = static_cast<int64_t>(n + k);
+    copy.stamp = last.stamp + 0.5;
+    copy.T_odom_base = last.T_odom_base;
+    copy.T_odom_base.translation().x() += 0.5;
+    if (shuffle_rng) std::shuffle(copy.points_camera.begin(), copy.points_camera.end(), *shuffle_rng);
+    seq.keyframes.push_back(copy);
+  }
 }
 
 inline std::string temp(const std::string& name) { return (std::filesystem::temp_directory_path() / name).string(); }

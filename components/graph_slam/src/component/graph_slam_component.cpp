@@ -300,7 +300,9 @@ class GraphSlamComponent : public rt::Component {
   std::string counters() const {
     return "frames " + std::to_string(processed_) + ", keyframes " + std::to_string(keyframes_) + ", nodes " +
            std::to_string(slam_ ? slam_->num_nodes() : 0) + ", loops accepted " + std::to_string(loops_accepted_) +
-           " / rejected " + std::to_string(loops_rejected_) + ", dropped " + std::to_string(dropped_) +
+           " / rejected " + std::to_string(loops_rejected_) + " (by consistency " +
+           std::to_string(slam_ ? slam_->loop_counts().rejected_by_consistency : 0) + "), dropped " +
+           std::to_string(dropped_) +
            (localized_ ? "" : ", not localized");
   }
 

@@ -17,12 +17,14 @@
 #include <opencv2/core.hpp>
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "kestrel/graph_slam/loop_closure.h"
+#include "kestrel/graph_slam/loop_consistency.h"
 #include "kestrel/graph_slam/pose_graph.h"
 #include "kestrel/graph_slam/vocabulary.h"
 
@@ -69,6 +71,8 @@ struct GraphSlamOptions {
   VocabularyOptions vocabulary;
   LoopFilterOptions filter;
   VerifierOptions verifier;
+  /// Pre-insertion test of each PnP-verified loop against the graph (loop_consistency.h).
+  ConsistencyGateOptions consistency;
   OptimizerOptions optimizer;
   /// Adaptive dictionary threshold (thesis: 30..70): an image enters the dictionary when it has
   /// at least clamp(adaptive_fraction * median feature count of the last 50 keyframes, lo, hi).
@@ -85,6 +89,15 @@ struct GraphSlamOptions {
   bool keep_descriptors = false;         ///< keep raw descriptors per node (memory!); word ids are always kept
 };
 
+/// Where a loop hypothesis that the Bayes filter accepted ended up.
+enum class LoopOutcome : uint8_t {
+  kRejectedByGeometry = 0,     ///< too few shared words with depth, PnP failed or too few inliers
+  kRejectedByConsistency = 1,  ///< PnP passed, but the transform contradicts the graph (never inserted)
+  kAccepted = 2,               ///< inserted into the graph and still active after its optimisation
+  kSwitchedOff = 3,            ///< inserted, then switched off by the back end's chi2 gate
+};
+const char* to_string(LoopOutcome outcome);
+
 /// A loop hypothesis that reached verification (accepted or not) or failed the filter.
 struct LoopClosureEvent {
   int query_node = -1;
@@ -92,9 +105,24 @@ struct LoopClosureEvent {
   double posterior = 0;
   int correspondences = 0;
   int inliers = 0;
-  bool accepted = false;
+  bool accepted = false;  ///< outcome == kAccepted
+  LoopOutcome outcome = LoopOutcome::kRejectedByGeometry;
   std::string reason;  ///< "accepted", or why it was rejected
   Eigen::Isometry3d T_candidate_query = Eigen::Isometry3d::Identity();  ///< base frames
+  /// Consistency gate (PnP-verified hypotheses only): Mahalanobis distance squared of the PnP
+  /// transform from the graph's prediction; NaN when not evaluated (geometry failed, gate off, or
+  /// the nodes are not connected in the graph, e.g. the first loop to a loaded map).
+  double consistency_chi2 = std::numeric_limits<double>::quiet_NaN();
+  int consistency_path_edges = 0;  ///< edges on the graph path that gave the prediction
+  int edge = -1;                   ///< index of the loop edge in graph() once inserted, else -1
+  /// 1-sigma translation uncertainty (m) of the prediction: sqrt of the trace of its covariance.
+  double prediction_sigma_m = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// Loop hypotheses by outcome (all events since construction or load).
+struct LoopCounts {
+  size_t hypotheses = 0;  ///< reached verification (the Bayes filter accepted them)
+  size_t rejected_by_geometry = 0, rejected_by_consistency = 0, accepted = 0, switched_off = 0;
 };
 
 /// Per-node timings (ms) and counters, thesis Figs 4.10 / 6.8.
@@ -109,6 +137,7 @@ struct NodeStatistics {
   int loop_candidate = -1;
   double posterior = 0;
   bool loop_accepted = false;
+  int loop_outcome = -1;  ///< LoopOutcome of this node's verified hypothesis as an int, -1 = none
 };
 
 struct SlamOutput {
@@ -155,6 +184,7 @@ class GraphSlam {
   Eigen::Isometry3d T_map_odom() const;
   bool localized() const;
   const std::vector<LoopClosureEvent>& loop_events() const;  ///< all verified hypotheses
+  LoopCounts loop_counts() const;
   const std::vector<NodeStatistics>& statistics() const;
   const IncrementalVocabulary& vocabulary() const;
   const GraphSlamOptions& options() const;
