@@ -442,8 +442,10 @@ void build_rays(const std::vector<point3d>& points, const std::vector<point3d>& 
     else
       rays->push_back({truncated(p), false});
   }
+  // A free end within range bounds a no-return ray (known free space stops there); beyond range it
+  // is cut exactly like a too-far endpoint. Neither marks occupancy.
   for (const point3d& p : free_ends) {
-    if (max_range < 0.0)
+    if (max_range < 0.0 || (p - origin).norm() <= max_range)
       rays->push_back({p, false});
     else
       rays->push_back({truncated(p), false});

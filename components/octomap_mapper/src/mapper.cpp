@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -42,6 +43,8 @@ void validate(const MapperOptions& o) {
   if (!(o.dynamic_clear_core_radius >= 0.0 && o.dynamic_clear_core_radius <= 1.0))
     bad("dynamic_clear_core_radius", "must be in [0, 1] voxel edges");
   if (o.threads < 1) bad("threads", "must be >= 1");
+  if (!(o.rebuild_min_shift_voxels >= 0.0) || !std::isfinite(o.rebuild_min_shift_voxels))
+    bad("rebuild_min_shift_voxels", "must be finite and >= 0");
   if (!(o.autosave_period_s > 0.0)) bad("autosave_period_s", "must be > 0");
 }
 
@@ -63,6 +66,7 @@ MapperOptions MapperOptions::from_parameters(const Parameters& p) {
   o.ground_z = p.get_double("ground_z", o.ground_z);
   o.threads = static_cast<int>(p.get_int("threads", o.threads, 1, 64));
   o.keep_keyframes = p.get_bool("keep_keyframes", o.keep_keyframes);
+  o.rebuild_min_shift_voxels = p.get_double("rebuild_min_shift_voxels", o.rebuild_min_shift_voxels, 0.0, 1000.0);
   o.autosave_path = p.get_string("autosave_path", o.autosave_path);
   o.autosave_period_s = p.get_double("autosave_period_s", o.autosave_period_s, 0.001);
   o.load_path = p.get_string("load_path", o.load_path);
@@ -108,18 +112,24 @@ IntegrationStats Mapper::integrate(octomap::OcTree& tree, const Keyframe& frame,
   std::vector<octomap::point3d> points;
   std::vector<octomap::point3d> free_ends;
   points.reserve(frame.points.size());
-  // Free rays end beyond max range; the integrator truncates them to max range exactly like OctoMap
-  // truncates a too-far endpoint. With unlimited range they cannot be used.
-  const double free_length = options_.max_range > 0.0 ? 2.0 * options_.max_range + 1.0 : -1.0;
+  // A free ray reaching max range is extended beyond it so that the integrator cuts it exactly like
+  // OctoMap cuts a too-far endpoint (bit-identical to insertPointCloud); a shorter one (a no-return
+  // pixel bounded by its neighbours' depth) keeps its end. 1e-4 relative absorbs the float rounding
+  // of ends placed exactly at the stereo range.
+  const double max_range = options_.max_range;
+  const double full_length = 2.0 * max_range + 1.0;
   auto to_map = [&](const Eigen::Vector3d& p_camera) {
     const Eigen::Vector3d p = T * p_camera;
     return octomap::point3d(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()));
   };
-  auto add_free = [&](const Eigen::Vector3f& dir) {
-    if (free_length < 0.0 || !dir.allFinite()) return;
-    const float n = dir.norm();
+  auto add_free = [&](const Eigen::Vector3f& end) {
+    if (!end.allFinite()) return;
+    const float n = end.norm();  // float, as the tests' OctoMap reference computes it
     if (!(n > 0.0f)) return;
-    free_ends.push_back(to_map(dir.cast<double>() / n * free_length));
+    if (max_range > 0.0 && n >= max_range * (1.0 - 1e-4))
+      free_ends.push_back(to_map(end.cast<double>() / n * full_length));
+    else
+      free_ends.push_back(to_map(end.cast<double>()));
   };
   for (const Eigen::Vector3f& p : frame.points) {
     if (!p.allFinite()) continue;  // no usable direction for a NaN point
@@ -147,6 +157,7 @@ InsertResult Mapper::insert(const std::vector<Eigen::Vector3f>& points_camera,
   frame.points = points_camera;
   frame.free_rays = free_rays_camera;
   frame.T_map_camera = T_map_camera;
+  frame.T_map_camera_mapped = T_map_camera;
   result.stats = integrate(*tree_, frame, &result.delta.records);
   ++sequence_;
   result.delta.sequence = sequence_;
@@ -164,16 +175,33 @@ InsertResult Mapper::insert(const std::vector<Eigen::Vector3f>& points_camera,
   return result;
 }
 
+double Mapper::lever_arm(const Keyframe& frame) const {
+  if (options_.max_range > 0.0) return options_.max_range;
+  double r2 = 0.0;
+  for (const auto* cloud : {&frame.points, &frame.free_rays})
+    for (const Eigen::Vector3f& p : *cloud)
+      if (p.allFinite()) r2 = std::max(r2, static_cast<double>(p.squaredNorm()));
+  return std::sqrt(r2);
+}
+
 size_t Mapper::update_poses(const std::map<int64_t, Eigen::Isometry3d>& poses) {
-  size_t matched = 0;
-  for (const auto& [id, T] : poses) {
+  for (const auto& [id, T] : poses)
     if (!pose_finite(T)) throw InputError("update_poses", "node " + std::to_string(id), "non-finite transform");
+  // A stored point p at range |p| moves by at most |dt| + angle * |p| between two poses.
+  const double min_shift = options_.rebuild_min_shift_voxels * options_.resolution;
+  size_t moved = 0;
+  for (const auto& [id, T] : poses) {
     auto it = keyframes_.find(id);
     if (it == keyframes_.end()) continue;
-    it->second.T_map_camera = T;
-    ++matched;
+    Keyframe& kf = it->second;
+    kf.T_map_camera = T;
+    const Eigen::Isometry3d& M = kf.T_map_camera_mapped;
+    const double dt = (T.translation() - M.translation()).norm();
+    const double angle = Eigen::AngleAxisd(M.linear().transpose() * T.linear()).angle();
+    if (dt + angle * lever_arm(kf) > min_shift) ++moved;
   }
-  if (matched == 0) return 0;
+  if (moved == 0) return 0;
+  for (auto& kv : keyframes_) kv.second.T_map_camera_mapped = kv.second.T_map_camera;
   if (rebuild_thread_.joinable()) rebuild_thread_.join();  // a newer correction supersedes it
   rebuilt_tree_.reset();
   rebuild_done_ = false;
@@ -189,7 +217,7 @@ size_t Mapper::update_poses(const std::map<int64_t, Eigen::Isometry3d>& poses) {
     rebuilt_tree_ = std::move(tree);
     rebuild_done_ = true;
   });
-  return matched;
+  return moved;
 }
 
 bool Mapper::rebuild_running() const { return rebuild_active_ && !rebuild_done_; }

@@ -102,22 +102,25 @@ DepthFrame SyntheticScene::render(const PinholeCamera& cam, const Eigen::Isometr
     for (int u = 0; u < cam.width; u += stride) {
       const Eigen::Vector3d ray_cam((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
       const Eigen::Vector3d dir_world = (R * ray_cam).normalized();
+      // Nothing usable along this pixel: free up to the camera's depth limit, like stereo_depth's
+      // no-return rays of a large invalid region.
+      const Eigen::Vector3f no_return = (ray_cam.normalized() * cam.max_depth).cast<float>();
       double t;
       bool textured;
       if (!raycast(origin, dir_world, &t, &textured) || !textured) {
-        f.free_rays.push_back(ray_cam.normalized().cast<float>());
+        f.free_rays.push_back(no_return);
         continue;
       }
       // Depth along the optical axis, perturbed through disparity like a stereo matcher.
       double z = t * dir_world.dot(R.col(2));
       if (z > cam.max_depth || z <= 0.0) {
-        f.free_rays.push_back(ray_cam.normalized().cast<float>());
+        f.free_rays.push_back(no_return);
         continue;
       }
       if (cam.disparity_sigma > 0.0) {
         const double disparity = cam.fx * cam.baseline / z + cam.disparity_sigma * noise(rng);
         if (disparity <= 0.1) {
-          f.free_rays.push_back(ray_cam.normalized().cast<float>());
+          f.free_rays.push_back(no_return);
           continue;
         }
         z = cam.fx * cam.baseline / disparity;

@@ -50,6 +50,77 @@ TEST(FastIntegrator, StereoLikeFramesWithFreeRaysMatchOctoMap) {
   EXPECT_GT(free_rays, 1000u);  // the textureless wall and far pixels gave free rays
 }
 
+/// OctoMap's computeUpdate rules spelled out with its own ray traversal, extended by free-only rays
+/// that end within range (no-return pixels bounded by their neighbours' depth).
+void reference_insert(octomap::OcTree& tree, const std::vector<octomap::point3d>& points,
+                      const std::vector<octomap::point3d>& bounded_free_ends, const octomap::point3d& origin,
+                      double max_range) {
+  octomap::KeySet free, occupied;
+  octomap::KeyRay ray;
+  auto trace = [&](const octomap::point3d& end) {
+    if (tree.computeRayKeys(origin, end, ray)) free.insert(ray.begin(), ray.end());
+  };
+  for (const auto& p : points) {
+    if ((p - origin).norm() <= max_range) {
+      trace(p);
+      octomap::OcTreeKey k;
+      if (tree.coordToKeyChecked(p, k)) occupied.insert(k);
+    } else {
+      trace(origin + (p - origin).normalized() * static_cast<float>(max_range));
+    }
+  }
+  for (const auto& e : bounded_free_ends) trace(e);
+  for (const auto& k : free)
+    if (!occupied.count(k)) tree.updateNode(k, false, false);
+  for (const auto& k : occupied) tree.updateNode(k, true, false);
+}
+
+TEST(FastIntegrator, FreeEndsWithinRangeClearUpToTheirEndVoxel) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  auto fast = make_tree();
+  auto scalar = make_tree();
+  auto reference = make_tree();
+  auto octomap_only = make_tree();
+  FastIntegrator integrator(exact_options(7.0, 2));
+  FastIntegrator scalar_integrator(exact_options(7.0, 1, /*scalar=*/true));
+  for (int frame = 0; frame < 4; ++frame) {
+    const octomap::point3d origin(0.3f * frame, 0.1f * frame, 1.0f);
+    const auto pts = random_cloud(rng, origin, 4000, 7.0);
+    // Bounded no-return rays: half stop in front of the x = +4 wall, half would cross it (their
+    // voxels there stay occupied: occupied wins within a frame).
+    std::vector<octomap::point3d> bounded;
+    for (int i = 0; i < 3000; ++i) {
+      const Eigen::Vector3d d = Eigen::Vector3d(1.0, u(rng) * 0.7, u(rng) * 0.35).normalized();
+      const double r = i % 2 ? 3.6 + 0.3 * u(rng) : 4.5 + 2.0 * (u(rng) + 1.0) * 0.5;
+      bounded.push_back(origin + testing::to_point(d * std::min(r, 6.9)));
+    }
+    if (frame == 0) {  // the reference itself equals insertPointCloud when there are no bounded rays
+      auto plain = make_tree();
+      reference_insert(*plain, pts, {}, origin, 7.0);
+      octomap::Pointcloud cloud;
+      for (const auto& p : pts) cloud.push_back(p);
+      octomap_only->insertPointCloud(cloud, origin, 7.0, false, false);
+      std::string why;
+      ASSERT_TRUE(trees_identical(*octomap_only, *plain, &why)) << why;
+    }
+    reference_insert(*reference, pts, bounded, origin, 7.0);
+    integrator.insert(*fast, pts, origin, bounded);
+    scalar_integrator.insert(*scalar, pts, origin, bounded);
+    std::string why;
+    ASSERT_TRUE(trees_identical(*reference, *fast, &why)) << "frame " << frame << ": " << why;
+    ASSERT_TRUE(trees_identical(*reference, *scalar, &why)) << "scalar, frame " << frame << ": " << why;
+  }
+  // The end voxel of a bounded ray is not touched: a lone ray into unknown space leaves it unknown.
+  auto lone = make_tree();
+  const octomap::point3d o(0.05f, 0.05f, 0.05f), end(2.05f, 0.05f, 0.05f);
+  integrator.insert(*lone, {}, o, {end});
+  EXPECT_EQ(lone->search(end), nullptr);
+  ASSERT_NE(lone->search(octomap::point3d(1.95f, 0.05f, 0.05f)), nullptr);
+  EXPECT_FALSE(lone->isNodeOccupied(lone->search(octomap::point3d(1.95f, 0.05f, 0.05f))));
+  EXPECT_EQ(lone->search(octomap::point3d(2.15f, 0.05f, 0.05f)), nullptr);
+}
+
 TEST(FastIntegrator, ChangedRecordsReproduceTheTree) {
   std::mt19937 rng(3);
   auto fast = make_tree();

@@ -57,7 +57,8 @@ TEST(Mapper, RebuildAfterPoseCorrectionEqualsInsertingAtCorrectedPoses) {
   for (size_t i = 0; i < 5; ++i) mapper.insert(frames[i].points, frames[i].free_rays, drifted[i], int64_t(i));
   std::map<int64_t, Eigen::Isometry3d> corrected;
   for (size_t i = 0; i < 5; ++i) corrected[int64_t(i)] = truth[i];
-  EXPECT_EQ(mapper.update_poses(corrected), 5u);
+  // Keyframe 0 has no drift, so 4 of the 5 moved (and trigger the rebuild).
+  EXPECT_EQ(mapper.update_poses(corrected), 4u);
   // A keyframe arriving while the rebuild runs is replayed onto the rebuilt map.
   const InsertResult during = mapper.insert(frames[5].points, frames[5].free_rays, truth[5], 5);
   std::optional<OctreeDelta> reset = mapper.wait_for_rebuild();
@@ -98,6 +99,65 @@ TEST(Mapper, RebuildAfterPoseCorrectionEqualsInsertingAtCorrectedPoses) {
               fp_rebuilt, rebuilt.predicted_occupied, fp_doubled, doubled.predicted_occupied);
   EXPECT_GT(fp_doubled, 50u);
   EXPECT_LT(fp_rebuilt * 10, fp_doubled);
+}
+
+TEST(Mapper, UpdatePosesRebuildsOnlyWhenAKeyframeMovedMoreThanHalfAVoxel) {
+  const SyntheticScene scene = SyntheticScene::room();
+  PinholeCamera cam;
+  cam.stride = 8;
+  const auto poses = testing::room_trajectory(3);
+  Mapper mapper;  // 0.1 m, 7 m: threshold 0.05 m, i.e. 0.05 / 7 rad of rotation
+  for (size_t i = 0; i < poses.size(); ++i) {
+    const DepthFrame f = scene.render(cam, poses[i], 50 + i);
+    mapper.insert(f.points, f.free_rays, poses[i], int64_t(i));
+  }
+  const uint64_t seq = mapper.sequence();
+  auto shifted = [&](size_t i, double dx, double yaw) {
+    Eigen::Isometry3d T = poses[i];
+    T.translation().x() += dx;
+    T.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix() * T.linear();
+    return T;
+  };
+  auto expect_no_rebuild = [&](const std::map<int64_t, Eigen::Isometry3d>& update, const char* what) {
+    const uint64_t before = mapper.sequence();
+    EXPECT_EQ(mapper.update_poses(update), 0u) << what;
+    EXPECT_FALSE(mapper.rebuild_running()) << what;
+    EXPECT_FALSE(mapper.wait_for_rebuild().has_value()) << what;
+    EXPECT_EQ(mapper.sequence(), before) << what;
+  };
+  // An optimisation that moved nothing, a 3 cm shift, a 0.3 degree turn (3.7 cm at 7 m), unknown ids.
+  expect_no_rebuild({{0, poses[0]}, {1, poses[1]}, {2, poses[2]}}, "unchanged");
+  expect_no_rebuild({{1, shifted(1, 0.03, 0.0)}}, "3 cm");
+  expect_no_rebuild({{1, poses[1]}, {2, shifted(2, 0.0, 0.3 * M_PI / 180.0)}}, "0.3 deg");
+  expect_no_rebuild({{7, shifted(0, 1.0, 0.0)}}, "unknown id");
+  EXPECT_TRUE(mapper.keyframes().at(2).T_map_camera.isApprox(shifted(2, 0.0, 0.3 * M_PI / 180.0)));
+  // Small corrections are measured against the pose the frame is mapped at, so they add up:
+  // 3 cm + 3 cm = 6 cm > 5 cm rebuilds.
+  expect_no_rebuild({{0, shifted(0, 0.03, 0.0)}}, "first 3 cm");
+  EXPECT_EQ(mapper.update_poses({{0, shifted(0, 0.06, 0.0)}}), 1u);
+  EXPECT_TRUE(mapper.wait_for_rebuild().has_value());
+  EXPECT_EQ(mapper.sequence(), seq + 1);
+  // The rebuild mapped every keyframe at its stored pose, including the small 0.3 degree turn.
+  Mapper direct;
+  for (size_t i = 0; i < poses.size(); ++i) {
+    const DepthFrame f = scene.render(cam, poses[i], 50 + i);
+    direct.insert(f.points, f.free_rays, mapper.keyframes().at(int64_t(i)).T_map_camera, int64_t(i));
+  }
+  std::string why;
+  EXPECT_TRUE(trees_identical(direct.tree(), mapper.tree(), &why)) << why;
+  // After the rebuild, the same poses again are no change; a 0.6 degree turn (7.3 cm at 7 m) is.
+  expect_no_rebuild({{0, shifted(0, 0.06, 0.0)}}, "same as rebuilt");
+  EXPECT_EQ(mapper.update_poses({{1, shifted(1, 0.0, 0.6 * M_PI / 180.0)}}), 1u);
+  EXPECT_TRUE(mapper.wait_for_rebuild().has_value());
+  // Threshold 0: any change rebuilds.
+  MapperOptions eager;
+  eager.rebuild_min_shift_voxels = 0.0;
+  Mapper any(eager);
+  const DepthFrame f = scene.render(cam, poses[0], 50);
+  any.insert(f.points, f.free_rays, poses[0], 0);
+  EXPECT_EQ(any.update_poses({{0, poses[0]}}), 0u);
+  EXPECT_EQ(any.update_poses({{0, shifted(0, 0.001, 0.0)}}), 1u);
+  any.wait_for_rebuild();
 }
 
 TEST(Mapper, MovingPersonInFrontOfTexturelessWallIsClearedWithinTwoUpdates) {
@@ -199,6 +259,10 @@ TEST(Mapper, BadInputIsRejected) {
   MapperOptions o;
   o.prob_hit = 0.3;
   EXPECT_THROW(Mapper m(o), InputError);
+  o = MapperOptions();
+  o.rebuild_min_shift_voxels = -1.0;
+  EXPECT_THROW(Mapper m(o), InputError);
+  EXPECT_THROW(mapper.update_poses({{0, bad}}), InputError);
   // NaN points are dropped, not inserted.
   std::vector<Eigen::Vector3f> pts{Eigen::Vector3f(std::nanf(""), 0, 1), Eigen::Vector3f(0, 0, 2)};
   const InsertResult r = mapper.insert(pts, {}, Eigen::Isometry3d::Identity());

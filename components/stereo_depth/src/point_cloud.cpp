@@ -1,5 +1,6 @@
 #include "kestrel/stereo_depth/point_cloud.h"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <stdexcept>
@@ -16,13 +17,44 @@ PointCloud disparity_to_cloud(const cv::Mat& disparity, const StereoCalibration&
     throw std::invalid_argument("calibration needs positive fx, fy and baseline");
   if (o.pixel_stride < 1 || o.free_ray_stride < 0 || !(o.max_range_m > o.min_range_m) || o.voxel_size_m < 0)
     throw std::invalid_argument("invalid PointCloudOptions");
+  if (o.free_ray_window_px < 0 || o.search_max_disparity < 0 || !(o.free_ray_margin_px >= 0.0) || !(o.free_ray_margin_m >= 0.0))
+    throw std::invalid_argument("invalid PointCloudOptions (free-ray window/margins must be >= 0)");
   PointCloud cloud;
   const double fb = calib.fx * calib.baseline_m;
   const double d_min = fb / o.max_range_m;  // smaller disparity = farther than max range
-  auto ray = [&](int u, int v) {
+  auto valid = [](float d) { return std::isfinite(d) && d > 0.0f; };
+  // Largest valid disparity (= nearest surface) in the window around (u, v); 0 if there is none.
+  // Too-far matches count: they prove the space in front of them free as well.
+  // Left of search_max_disparity close surfaces could not be matched at all, so the window reaches
+  // right to where the full search range applies: a surface seen there bounds the ray as well.
+  auto nearest_disparity = [&](int u, int v) {
+    const int w = o.free_ray_window_px;
+    const int x_end = std::min(disparity.cols - 1, std::max(u, o.search_max_disparity) + w);
+    float best = 0.0f;
+    for (int y = std::max(0, v - w); y <= std::min(disparity.rows - 1, v + w); ++y) {
+      const float* row = disparity.ptr<float>(y);
+      for (int x = std::max(0, u - w); x <= x_end; ++x)
+        if (valid(row[x]) && row[x] > best) best = row[x];
+    }
+    return best;
+  };
+  // Free-space end point along the ray of pixel (u, v) at optical depth z (m).
+  auto free_end = [&](int u, int v, double z) {
+    cloud.free_rays.push_back({static_cast<float>((u - calib.cx) / calib.fx * z),
+                               static_cast<float>((v - calib.cy) / calib.fy * z), static_cast<float>(z)});
+  };
+  // No depth: free to the nearest neighbouring surface (minus the margins), or to max range.
+  auto no_return_ray = [&](int u, int v) {
     const double x = (u - calib.cx) / calib.fx, y = (v - calib.cy) / calib.fy;
-    const double n = std::sqrt(x * x + y * y + 1.0);
-    cloud.free_rays.push_back({static_cast<float>(x / n), static_cast<float>(y / n), static_cast<float>(1.0 / n)});
+    const double ray_norm = std::sqrt(x * x + y * y + 1.0);
+    const float d_near = o.free_ray_window_px > 0 ? nearest_disparity(u, v) : 0.0f;
+    if (d_near <= 0.0f) {
+      free_end(u, v, o.max_range_m / ray_norm);  // Euclidean length exactly max_range_m
+      return;
+    }
+    const double z = fb / (d_near + o.free_ray_margin_px) - o.free_ray_margin_m;
+    if (z * ray_norm < o.min_range_m) return;  // too little free space to be worth a ray
+    free_end(u, v, z);
   };
   for (int v = 0; v < disparity.rows; ++v) {
     const float* d = disparity.ptr<float>(v);
@@ -30,8 +62,12 @@ PointCloud disparity_to_cloud(const cv::Mat& disparity, const StereoCalibration&
     for (int u = 0; u < disparity.cols; ++u) {
       const bool ray_px = ray_row && u % o.free_ray_stride == 0;
       const float dv = d[u];
-      if (!std::isfinite(dv) || dv <= 0.0f || dv < d_min) {
-        if (ray_px) ray(u, v);
+      if (!valid(dv)) {
+        if (ray_px) no_return_ray(u, v);
+        continue;
+      }
+      if (dv < d_min) {
+        if (ray_px) free_end(u, v, fb / dv);  // measured beyond max range: free up to it
         continue;
       }
       if (v % o.pixel_stride != 0 || u % o.pixel_stride != 0) continue;

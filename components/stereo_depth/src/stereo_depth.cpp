@@ -18,7 +18,10 @@ cv::Mat gray(const cv::Mat& img) {
 }  // namespace
 
 StereoDepth::StereoDepth(const StereoCalibration& calib, const StereoDepthOptions& options)
-    : options_(options), rectifier_(calib), matcher_(options.disparity) {}
+    : options_(options), rectifier_(calib), matcher_(options.disparity) {
+  // The cloud's no-return rays must know where the matcher's search was cut by the image border.
+  if (options_.cloud.search_max_disparity == 0) options_.cloud.search_max_disparity = options.disparity.max_disparity;
+}
 
 StereoDepthOutput StereoDepth::process(const cv::Mat& left, const cv::Mat& right) const {
   StereoDepthOutput out;

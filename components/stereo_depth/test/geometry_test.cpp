@@ -99,14 +99,100 @@ TEST(PointCloud, RangeLimitAndFreeRays) {
   const auto cloud = ks::disparity_to_cloud(d, k, o);
   EXPECT_EQ(cloud.points.size(), static_cast<size_t>(k.width / 2 * k.height));
   for (const auto& p : cloud.points) EXPECT_NEAR(p.z, 5.0, 1e-4);
-  // Every sampled pixel of the left half (far or invalid) yields one unit ray.
+  // Every sampled pixel of the left half (far or invalid) yields one free ray, given as the end of
+  // the free space along the pixel ray.
   EXPECT_EQ(cloud.free_rays.size(), static_cast<size_t>((k.width / 2 / 4) * (k.height / 4)));
+  const double fb = k.fx * k.baseline_m;
+  size_t far = 0, full = 0, limited = 0;
   for (const auto& r : cloud.free_rays) {
-    EXPECT_NEAR(std::sqrt(r.x * r.x + r.y * r.y + r.z * r.z), 1.0, 1e-5);
     EXPECT_LT(r.x, 0.05);  // left half of the image
+    const double norm = std::sqrt(r.x * r.x + r.y * r.y + r.z * r.z);
+    const int u = static_cast<int>(std::lround(r.x / r.z * k.fx + k.cx));
+    const int v = static_cast<int>(std::lround(r.y / r.z * k.fy + k.cy));
+    if (u >= 16 || v >= 16) {  // measured at 9 m: free up to the measurement
+      EXPECT_NEAR(r.z, 9.0, 1e-4) << u << "," << v;
+      ++far;
+    } else if (u <= 16 - 1 - o.free_ray_window_px && v <= 16 - 1 - o.free_ray_window_px) {
+      // The whole window is invalid: nothing is known closer than the stereo range.
+      EXPECT_NEAR(norm, 7.0, 1e-5) << u << "," << v;
+      ++full;
+    } else {  // invalid, but 9 m matches nearby: free up to just in front of them
+      EXPECT_NEAR(r.z, fb / (fb / 9.0 + o.free_ray_margin_px) - o.free_ray_margin_m, 1e-4) << u << "," << v;
+      ++limited;
+    }
   }
+  EXPECT_EQ(full, 4u);  // pixels 0 and 4 of rows 0 and 4 (window 8 px)
+  EXPECT_EQ(limited, 16u - full);
+  EXPECT_GT(far, 0u);
   o.max_range_m = 10;
   EXPECT_EQ(ks::disparity_to_cloud(d, k, o).points.size(), static_cast<size_t>(k.width * k.height - 256));
+}
+
+TEST(PointCloud, NoReturnRaysStopInFrontOfTheNearestNeighbouringSurface) {
+  const auto k = rectified_calib();
+  const double fb = k.fx * k.baseline_m;
+  cv::Mat d(k.height, k.width, CV_32F, cv::Scalar(fb / 5.0));  // a textured wall at 5 m
+  d.at<float>(40, 40) = std::numeric_limits<float>::quiet_NaN();  // one failed match (LR check)
+  d(cv::Rect(100, 100, 60, 60)).setTo(0.0f);                        // a textureless patch
+  d.at<float>(100, 120) = fb / 3.0f;                                // a closer match on its edge
+  ks::PointCloudOptions o;
+  o.free_ray_stride = 4;
+  o.free_ray_window_px = 8;
+  auto ray_at = [&](const ks::PointCloud& c, int u, int v) -> const ks::PointXYZ* {
+    for (const auto& r : c.free_rays)
+      if (std::lround(r.x / r.z * k.fx + k.cx) == u && std::lround(r.y / r.z * k.fy + k.cy) == v) return &r;
+    return nullptr;
+  };
+  auto norm = [](const ks::PointXYZ& r) { return std::sqrt(r.x * r.x + r.y * r.y + r.z * r.z); };
+  const auto cloud = ks::disparity_to_cloud(d, k, o);
+  // The isolated failure says nothing about free space behind the wall: its ray ends in front of it.
+  const ks::PointXYZ* isolated = ray_at(cloud, 40, 40);
+  ASSERT_NE(isolated, nullptr);
+  EXPECT_NEAR(isolated->z, fb / (fb / 5.0 + 1.0) - 0.1, 1e-4);
+  EXPECT_LT(isolated->z, 5.0 - 0.1);
+  // Inside the patch, beyond the window from any match: free up to the stereo range.
+  const ks::PointXYZ* inner = ray_at(cloud, 128, 132);
+  ASSERT_NE(inner, nullptr);
+  EXPECT_NEAR(norm(*inner), o.max_range_m, 1e-5);
+  // Near the patch's edge the nearest neighbour (3 m) bounds the ray, not the farther wall.
+  const ks::PointXYZ* edge = ray_at(cloud, 120, 104);
+  ASSERT_NE(edge, nullptr);
+  EXPECT_NEAR(edge->z, fb / (fb / 3.0 + 1.0) - 0.1, 1e-4);
+  // Window 0: the old model, every invalid pixel free to max range.
+  o.free_ray_window_px = 0;
+  const auto unlimited = ks::disparity_to_cloud(d, k, o);
+  ASSERT_NE(ray_at(unlimited, 40, 40), nullptr);
+  EXPECT_NEAR(norm(*ray_at(unlimited, 40, 40)), o.max_range_m, 1e-5);
+  EXPECT_EQ(unlimited.free_rays.size(), cloud.free_rays.size());
+  // A neighbour closer than the margins leaves no free space: no ray.
+  cv::Mat near(k.height, k.width, CV_32F, cv::Scalar(fb / 0.12));
+  near.at<float>(40, 40) = std::numeric_limits<float>::quiet_NaN();
+  o.free_ray_window_px = 8;
+  EXPECT_EQ(ray_at(ks::disparity_to_cloud(near, k, o), 40, 40), nullptr);
+  o.free_ray_margin_m = -1.0;
+  EXPECT_THROW(ks::disparity_to_cloud(d, k, o), std::invalid_argument);
+}
+
+TEST(PointCloud, BorderBandRaysAreBoundedBySurfacesRightOfTheBand) {
+  // Left of the matcher's search range (u < 64) close surfaces cannot be matched: a wall at 1 m
+  // (disparity 48 px) is invalid in columns u < 48 only because of the image border.
+  const auto k = rectified_calib();
+  const double fb = k.fx * k.baseline_m;
+  cv::Mat d(k.height, k.width, CV_32F, cv::Scalar(fb / 1.0));
+  d(cv::Rect(0, 0, 48, k.height)).setTo(std::numeric_limits<float>::quiet_NaN());
+  ks::PointCloudOptions o;
+  o.free_ray_stride = 4;
+  o.free_ray_window_px = 8;
+  o.search_max_disparity = 64;
+  const auto cloud = ks::disparity_to_cloud(d, k, o);
+  ASSERT_EQ(cloud.free_rays.size(), static_cast<size_t>((48 / 4) * (k.height / 4)));
+  for (const auto& r : cloud.free_rays) EXPECT_NEAR(r.z, fb / (fb / 1.0 + 1.0) - 0.1, 1e-4);  // never through the wall
+  // Without the search range the window (8 px) only reaches the wall from u >= 40.
+  o.search_max_disparity = 0;
+  size_t full = 0;
+  for (const auto& r : ks::disparity_to_cloud(d, k, o).free_rays)
+    full += std::sqrt(r.x * r.x + r.y * r.y + r.z * r.z) > 6.99;
+  EXPECT_EQ(full, static_cast<size_t>((40 / 4) * (k.height / 4)));
 }
 
 TEST(PointCloud, VoxelDownsampling) {

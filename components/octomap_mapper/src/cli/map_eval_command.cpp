@@ -84,6 +84,10 @@ int run_eval(const std::vector<std::string>& argv) {
   o.mapper.dynamic_clear_log_odds = args.get_double("dynamic-clear", o.mapper.dynamic_clear_log_odds);
   o.mapper.dynamic_clear_core_radius = args.get_double("core-radius", o.mapper.dynamic_clear_core_radius);
   o.depth.cloud.free_ray_stride = static_cast<int>(args.get_int("free-ray-stride", o.depth.cloud.free_ray_stride));
+  o.depth.cloud.free_ray_window_px =
+      static_cast<int>(args.get_int("free-ray-window", o.depth.cloud.free_ray_window_px));
+  o.depth.cloud.free_ray_margin_px = args.get_double("free-ray-margin-px", o.depth.cloud.free_ray_margin_px);
+  o.depth.cloud.free_ray_margin_m = args.get_double("free-ray-margin", o.depth.cloud.free_ray_margin_m);
   o.render_threads = static_cast<int>(args.get_int("threads", 0));
   o.depth.disparity.uniqueness_ratio = static_cast<int>(args.get_int("uniqueness", o.depth.disparity.uniqueness_ratio));
   if (o.depth.disparity.uniqueness_ratio < -1) throw kestrel::cli::UsageError("--uniqueness must be >= -1");
@@ -94,6 +98,9 @@ int run_eval(const std::vector<std::string>& argv) {
   if (o.width < 32 || o.height < 32) throw kestrel::cli::UsageError("--width/--height must be >= 32");
   if (!(o.mapper.max_range > 0)) throw kestrel::cli::UsageError("--max-range must be > 0");
   if (o.depth.cloud.free_ray_stride < 0) throw kestrel::cli::UsageError("--free-ray-stride must be >= 0");
+  if (o.depth.cloud.free_ray_window_px < 0) throw kestrel::cli::UsageError("--free-ray-window must be >= 0");
+  if (!(o.depth.cloud.free_ray_margin_px >= 0) || !(o.depth.cloud.free_ray_margin_m >= 0))
+    throw kestrel::cli::UsageError("--free-ray-margin-px/--free-ray-margin must be >= 0");
 
   const std::vector<std::string> worlds =
       world_arg == "all" ? kestrel::sim::shipped_worlds() : std::vector<std::string>{world_arg};
@@ -121,6 +128,9 @@ int run_eval(const std::vector<std::string>& argv) {
                         {"resolution", o.mapper.resolution},
                         {"max_range", o.mapper.max_range},
                         {"free_ray_stride", o.depth.cloud.free_ray_stride},
+                        {"free_ray_window_px", o.depth.cloud.free_ray_window_px},
+                        {"free_ray_margin_px", o.depth.cloud.free_ray_margin_px},
+                        {"free_ray_margin_m", o.depth.cloud.free_ray_margin_m},
                         {"uniqueness_ratio", o.depth.disparity.effective_uniqueness()},
                         {"worlds", out}};
     std::cout << j.dump(2) << std::endl;
@@ -134,6 +144,7 @@ KESTREL_REGISTER_COMMAND(
     "map eval", "map a simulated world from rendered stereo and score it against ground truth",
     "kestrel map eval --world NAME|PATH|all [--rate 5] [--duration S (whole trajectory)] [--width 640] [--height 480]\n"
     "                 [--resolution 0.1] [--max-range 7] [--dynamic-clear -2] [--core-radius R] [--free-ray-stride 4]\n"
+    "                 [--free-ray-window 8] [--free-ray-margin-px 1] [--free-ray-margin 0.1]\n"
     "                 [--uniqueness 15] [--threads N] [--save PREFIX] [--json]\n"
     "  Renders the world's trajectory (stereo_sim), computes SGM depth + free rays (stereo_depth), maps them\n"
     "  and reports precision (occupied voxels with static ground truth within one voxel), recall of static\n"

@@ -64,9 +64,11 @@ class FastIntegrator {
  public:
   explicit FastIntegrator(IntegratorOptions options = {});
 
-  /// Inserts `points` (endpoints, map frame) seen from `origin`. `free_ray_ends` are points along
-  /// rays that returned no valid depth (or are too far): they clear from the origin up to
-  /// `max_range` like a too-far endpoint in OctoMap, and never mark occupancy.
+  /// Inserts `points` (endpoints, map frame) seen from `origin`. `free_ray_ends` end rays that
+  /// returned no valid depth (or a too-far one) and never mark occupancy: an end beyond `max_range`
+  /// clears from the origin up to `max_range` exactly like a too-far endpoint in OctoMap; an end
+  /// within range clears the voxels from the origin up to, excluding, the end's voxel (the traversal
+  /// OctoMap uses for a measured ray, without the hit).
   /// If `changed` is non-null it receives the final state of every tree node the update touched
   /// (leaves at depth 16 or pruned parents at depth < 16), Morton-ordered, for octree deltas.
   IntegrationStats insert(octomap::OcTree& tree, const std::vector<octomap::point3d>& points,

@@ -49,6 +49,12 @@ struct MapperOptions {
   double ground_z = 0.05;           ///< metres, map frame
   int threads = 2;                  ///< ray-traversal workers
   bool keep_keyframes = true;       ///< store clouds for re-integration after pose updates
+  /// update_poses() rebuilds only if some keyframe's stored points would move by more than this many
+  /// voxel edges: |translation change| + rotation angle * lever arm (max_range, or the keyframe's
+  /// farthest point/free end when the range is unlimited) > rebuild_min_shift_voxels * resolution.
+  /// 0.5 = half a voxel (0.05 m, i.e. 0.41 degrees at 7 m); smaller shifts cannot move a
+  /// surface out of its voxel for more than a fraction of the rays. 0 = any pose change rebuilds.
+  double rebuild_min_shift_voxels = 0.5;
   std::string autosave_path;        ///< "" = no autosave; .bt or .ot
   double autosave_period_s = 30.0;  ///< seconds between autosaves (checked in insert/maybe_autosave)
   std::string load_path;            ///< map to continue from at start-up ("" = start empty)
@@ -62,8 +68,11 @@ struct MapperOptions {
 struct Keyframe {
   int64_t node_id = -1;
   std::vector<Eigen::Vector3f> points;     ///< camera optical frame
-  std::vector<Eigen::Vector3f> free_rays;  ///< unit directions, camera optical frame
+  std::vector<Eigen::Vector3f> free_rays;  ///< free-space end points, camera optical frame (see insert)
   Eigen::Isometry3d T_map_camera = Eigen::Isometry3d::Identity();
+  /// Pose the frame is integrated at in the current map (or in the rebuild about to replace it);
+  /// update_poses() measures shifts against it, so many small corrections still add up to a rebuild.
+  Eigen::Isometry3d T_map_camera_mapped = Eigen::Isometry3d::Identity();
 };
 
 struct InsertResult {
@@ -80,16 +89,22 @@ class Mapper {
   Mapper& operator=(const Mapper&) = delete;
 
   /// Inserts one frame. `points_camera`: valid stereo points, camera optical frame, metres (non-finite
-  /// points are dropped). `free_rays_camera`: directions of pixels with no or too-far depth (need not be
-  /// unit). `node_id` >= 0 stores the frame as keyframe `node_id` (replacing an older one with the
+  /// points are dropped). `free_rays_camera`: pixels with no or too-far depth, each as the END of the
+  /// known free space along its ray (camera optical frame, metres; stereo::PointCloud::free_rays):
+  /// the voxels from the camera up to the end's voxel are updated as free, nothing as occupied. An
+  /// end at or beyond max_range frees up to max_range (exactly like a too-far point in OctoMap);
+  /// zero/non-finite ends are ignored. `node_id` >= 0 stores the frame as keyframe `node_id` (replacing an older one with the
   /// same id). Throws kestrel::InputError("T_map_camera", ...) for a non-finite pose.
   InsertResult insert(const std::vector<Eigen::Vector3f>& points_camera,
                       const std::vector<Eigen::Vector3f>& free_rays_camera, const Eigen::Isometry3d& T_map_camera,
                       int64_t node_id = -1);
 
-  /// New poses for stored keyframes (e.g. after a loop closure). Starts a background rebuild of the
-  /// whole map from the keyframe store at the new poses; keyframes inserted while it runs are
-  /// replayed onto the new tree at swap time. Unknown ids are ignored (returns how many matched).
+  /// New poses for stored keyframes (e.g. after a loop closure); all are stored. If some keyframe
+  /// moved by more than rebuild_min_shift_voxels against the pose it is mapped at, starts a
+  /// background rebuild of the whole map from the keyframe store at the new poses (keyframes inserted
+  /// while it runs are replayed onto the new tree at swap time) and returns how many keyframes moved
+  /// that much; otherwise returns 0 and the map stays as it is. Unknown ids are ignored. Throws
+  /// kestrel::InputError for a non-finite pose (before storing any).
   size_t update_poses(const std::map<int64_t, Eigen::Isometry3d>& T_map_camera_by_node);
   /// Swaps in a finished rebuild. Returns the requires_snapshot delta if it did.
   std::optional<OctreeDelta> poll_rebuild();
@@ -117,6 +132,8 @@ class Mapper {
   void configure_tree(octomap::OcTree& tree) const;
   IntegrationStats integrate(octomap::OcTree& tree, const Keyframe& frame, std::vector<LeafRecord>* changed);
   OctreeDelta discontinuity();
+  /// Longest distance from the camera at which a stored ray of `frame` can change the map (m).
+  double lever_arm(const Keyframe& frame) const;
 
   MapperOptions options_;
   FastIntegrator integrator_;

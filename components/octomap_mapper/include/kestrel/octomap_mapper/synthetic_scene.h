@@ -34,10 +34,12 @@ struct PinholeCamera {
   int stride = 1;                  ///< render every stride-th pixel in both directions
 };
 
-/// One rendered frame: valid depth pixels as points, others as unit ray directions (camera frame).
+/// One rendered frame: valid depth pixels as points, others as free rays (camera frame).
 struct DepthFrame {
   std::vector<Eigen::Vector3f> points;    ///< camera optical frame, metres
-  std::vector<Eigen::Vector3f> free_rays; ///< unit directions, camera optical frame
+  /// Free-space ends (Mapper::insert convention) at max_depth along the pixel ray, camera optical
+  /// frame, metres: beyond the mappers' max range, i.e. "free up to max range".
+  std::vector<Eigen::Vector3f> free_rays;
 };
 
 class SyntheticScene {
