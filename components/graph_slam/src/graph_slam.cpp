@@ -129,9 +129,10 @@ bool passes_consistency_gate(const PoseGraph& graph, const ConsistencyGateOption
   char buf[200];
   std::snprintf(buf, sizeof buf,
                 "inconsistent with the graph (chi2 %.1f > %.2f; %.2f m / %.1f deg from the prediction, "
-                "prediction sigma %.2f m over %d edges)",
+                "prediction sigma %.2f m over %d edges, %.0f m of odometry)",
                 c.chi2, options.chi2_threshold, c.error.head<3>().norm(),
-                c.error.tail<3>().norm() * 180.0 / M_PI, ev.prediction_sigma_m, c.path.edges);
+                c.error.tail<3>().norm() * 180.0 / M_PI, ev.prediction_sigma_m, c.path.edges,
+                c.path.odometry_length_m);
   ev.reason = buf;
   return false;
 }

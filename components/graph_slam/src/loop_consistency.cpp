@@ -45,14 +45,18 @@ Matrix6d covariance_from_information(const Matrix6d& information) {
   return 0.5 * (cov + cov.transpose());
 }
 
-std::optional<PathCovariance> RelativePoseUncertainty::between(const PoseGraph& graph, int from, int to) {
+std::optional<PathCovariance> RelativePoseUncertainty::between(const PoseGraph& graph, int from, int to,
+                                                               double drift_per_m) {
   const auto& edges = graph.edges();
   const int n = static_cast<int>(graph.num_nodes());
   if (from < 0 || to < 0 || from >= n || to >= n) throw std::invalid_argument("node index out of range");
   for (size_t i = edge_covariance_.size(); i < edges.size(); ++i) {
     edge_covariance_.push_back(covariance_from_information(edges[i].information));
-    edge_weight_.push_back(edge_covariance_.back().topLeftCorner<3, 3>().trace());
+    edge_sigma_.push_back(std::sqrt(edge_covariance_.back().topLeftCorner<3, 3>().trace()));
   }
+  auto odometry_length = [&](int i) {
+    return edges[i].type == EdgeType::kOdometry ? edges[i].T_from_to.translation().norm() : 0.0;
+  };
   if (from == to) return PathCovariance{};
 
   std::vector<std::vector<Step>> adjacency(n);
@@ -74,7 +78,7 @@ std::optional<PathCovariance> RelativePoseUncertainty::between(const PoseGraph& 
     if (d > dist[u]) continue;
     if (u == to) break;
     for (const Step& s : adjacency[u]) {
-      const double nd = d + edge_weight_[s.edge];
+      const double nd = d + edge_sigma_[s.edge] + drift_per_m * odometry_length(s.edge);
       if (nd < dist[s.next]) {
         dist[s.next] = nd;
         via[s.next] = {u, s.edge, s.forward};
@@ -102,6 +106,7 @@ std::optional<PathCovariance> RelativePoseUncertainty::between(const PoseGraph& 
     out.covariance = A * out.covariance * A.transpose() + S_step;
     ++out.edges;
     if (e.type == EdgeType::kLoop) ++out.loop_edges;
+    out.odometry_length_m += odometry_length(it->edge);
   }
   out.covariance = 0.5 * (out.covariance + out.covariance.transpose());
   return out;
@@ -111,15 +116,21 @@ ConsistencyCheck check_loop_consistency(const PoseGraph& graph, int from, int to
                                         const Matrix6d& measurement_covariance, const ConsistencyGateOptions& options,
                                         RelativePoseUncertainty& uncertainty) {
   ConsistencyCheck c;
-  const auto path = uncertainty.between(graph, from, to);
+  const auto path = uncertainty.between(graph, from, to, options.drift_translation_per_m);
   if (!path) return c;
   c.applicable = true;
   c.path = *path;
+  // Isotropic, so the frame it is expressed in does not matter.
+  const double st = options.drift_translation_per_m * path->odometry_length_m;
+  const double sr = options.drift_rotation_per_m * path->odometry_length_m;
+  Matrix6d drift = Matrix6d::Zero();
+  drift.diagonal() << st * st, st * st, st * st, sr * sr, sr * sr, sr * sr;
+  c.path.covariance += drift;
   const Eigen::Isometry3d predicted = graph.pose(from).inverse() * graph.pose(to);
   const Eigen::Isometry3d D = predicted.inverse() * T_from_to;
   const Eigen::AngleAxisd aa(D.linear());
   c.error << D.translation(), aa.angle() * aa.axis();
-  const Matrix6d S = path->covariance + measurement_covariance;
+  const Matrix6d S = c.path.covariance + measurement_covariance;
   const Eigen::LDLT<Matrix6d> ldlt(S);
   if (ldlt.info() != Eigen::Success || !S.allFinite()) {
     // A degenerate covariance cannot vouch for the loop.

@@ -46,7 +46,8 @@ Matrix6d edge_covariance() {
 }
 
 // A curving chain of `n` odometry edges, edge i: i -> i+1 (some backwards to exercise inversion).
-PoseGraph chain(int n, const Eigen::Isometry3d& step, const std::vector<int>& reversed = {}) {
+PoseGraph chain(int n, const Eigen::Isometry3d& step, const std::vector<int>& reversed = {},
+                const Matrix6d& covariance = edge_covariance()) {
   PoseGraph g;
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   g.add_node(T);
@@ -58,7 +59,7 @@ PoseGraph chain(int n, const Eigen::Isometry3d& step, const std::vector<int>& re
     e.from = rev ? i + 1 : i;
     e.to = rev ? i : i + 1;
     e.T_from_to = rev ? step.inverse() : step;
-    e.information = information_from_covariance(edge_covariance());
+    e.information = information_from_covariance(covariance);
     g.add_edge(e);
   }
   return g;
@@ -156,6 +157,8 @@ TEST(LoopConsistency, UnconnectedNodesAreNotTestable) {
 TEST(LoopConsistency, GateAcceptsAgreementAndRejectsAShiftedPlace) {
   const PoseGraph g = chain(30, pose(0.4, 0, 0, 0, 0, 0.02));
   RelativePoseUncertainty u;
+  ConsistencyGateOptions no_drift;
+  no_drift.drift_translation_per_m = no_drift.drift_rotation_per_m = 0;
   const Eigen::Isometry3d predicted = g.pose(0).inverse() * g.pose(30);
   Matrix6d loop_cov = Matrix6d::Identity() * 1e-4;
   // A one-sigma disagreement (whitened by path + loop covariance): chi2 = 1, consistent.
@@ -163,19 +166,42 @@ TEST(LoopConsistency, GateAcceptsAgreementAndRejectsAShiftedPlace) {
   const Matrix6d S = path->covariance + loop_cov;
   const Matrix6d L = Eigen::LLT<Matrix6d>(S).matrixL();
   Vector6d d = L * (Vector6d() << 0.6, 0, 0, 0, 0.8, 0).finished();
-  const ConsistencyCheck ok = check_loop_consistency(g, 0, 30, predicted * perturbation(d), loop_cov, {}, u);
+  const ConsistencyCheck ok = check_loop_consistency(g, 0, 30, predicted * perturbation(d), loop_cov, no_drift, u);
   EXPECT_TRUE(ok.applicable);
   EXPECT_TRUE(ok.consistent) << ok.chi2;
   EXPECT_NEAR(ok.chi2, 1.0, 0.02);
   // Four sigma (chi2 16 < 16.81) still passes, five (25) does not.
-  EXPECT_TRUE(check_loop_consistency(g, 0, 30, predicted * perturbation(4.0 * d), loop_cov, {}, u).consistent);
-  EXPECT_FALSE(check_loop_consistency(g, 0, 30, predicted * perturbation(5.0 * d), loop_cov, {}, u).consistent);
+  EXPECT_TRUE(check_loop_consistency(g, 0, 30, predicted * perturbation(4.0 * d), loop_cov, no_drift, u).consistent);
+  EXPECT_FALSE(check_loop_consistency(g, 0, 30, predicted * perturbation(5.0 * d), loop_cov, no_drift, u).consistent);
   // The same view one texture tile (4 m) further along: rejected.
   d.setZero();
   d(0) = 4.0;
-  const ConsistencyCheck bad = check_loop_consistency(g, 0, 30, predicted * perturbation(d), loop_cov, {}, u);
+  const ConsistencyCheck bad = check_loop_consistency(g, 0, 30, predicted * perturbation(d), loop_cov, no_drift, u);
   EXPECT_FALSE(bad.consistent) << bad.chi2;
   EXPECT_GT(bad.chi2, 100.0);
+}
+
+TEST(LoopConsistency, DriftWidensTheGateWithTheOdometryLength) {
+  const Eigen::Isometry3d step = pose(0.5, 0, 0, 0, 0, 0.01);
+  RelativePoseUncertainty u;
+  const Matrix6d loop_cov = Matrix6d::Identity() * 1e-4;
+  ConsistencyGateOptions o;  // defaults: 0.5 % and 0.05 deg per metre
+  auto shifted_by = [&](const PoseGraph& g, int to, double dx) {
+    Vector6d d = Vector6d::Zero();
+    d(0) = dx;
+    return check_loop_consistency(g, 0, to, g.pose(0).inverse() * g.pose(to) * perturbation(d), loop_cov, o, u);
+  };
+  // Near-perfect edges: only the drift model widens the gate.
+  const Matrix6d tiny = Matrix6d::Identity() * 1e-10;
+  const PoseGraph short_chain = chain(20, step, {}, tiny), long_chain = chain(400, step, {}, tiny);
+  const ConsistencyCheck near = shifted_by(short_chain, 20, 0.5), far = shifted_by(long_chain, 400, 0.5);
+  EXPECT_NEAR(far.path.odometry_length_m, 200.0, 1e-9);
+  // 1 m of drift sigma after 200 m: 0.5 m off is consistent there, not after 10 m.
+  EXPECT_FALSE(near.consistent) << near.chi2;
+  EXPECT_TRUE(far.consistent) << far.chi2;
+  EXPECT_GE(far.path.covariance(0, 0), std::pow(0.005 * 200.0, 2));
+  // A texture tile 6 m further on is still rejected after 200 m without a loop.
+  EXPECT_FALSE(shifted_by(long_chain, 400, 6.0).consistent);
 }
 
 // A repeated scene with intact geometry (a repeating wall tile): PnP verifies it perfectly, only

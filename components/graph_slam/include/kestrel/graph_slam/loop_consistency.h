@@ -14,6 +14,7 @@
 // the same convention as the odometry keyframe covariance and the PnP loop covariance.
 #pragma once
 
+#include <cmath>
 #include <optional>
 #include <vector>
 
@@ -23,10 +24,19 @@ namespace kestrel::graph_slam {
 
 struct ConsistencyGateOptions {
   bool enabled = true;
-  /// Threshold on e^T (S_path + S_loop)^-1 e, e = 6-vector difference of the PnP loop and the
-  /// graph prediction (dimensionless). 16.81 = chi2 quantile 0.99 for 6 dof, the same level as
-  /// the back end's loop gate.
+  /// Threshold on e^T (S_path + S_drift + S_loop)^-1 e, e = 6-vector difference of the PnP loop
+  /// and the graph prediction (dimensionless). 16.81 = chi2 quantile 0.99 for 6 dof, the same
+  /// level as the back end's loop gate.
   double chi2_threshold = 16.81;
+  /// Systematic odometry drift that the VO's normal-matrix covariance does not model (it treats
+  /// frames as independent; scale and calibration errors are correlated over the whole flight,
+  /// so they grow linearly with distance, not with its square root). 1-sigma, isotropic, per
+  /// metre of odometry on the prediction path. Defaults: an upper bound of the stereo VO's
+  /// measured relative drift on the shipped worlds (docs/odometry.md: 0.29-0.53 %, 0.020-0.050
+  /// deg/m); a property of the VO, not of a world. Measured without it on loop_course: correct
+  /// revisits 0.6 m / 1.3 deg off after 180 m had chi2 30-40 (VO covariance alone: 0.19 m).
+  double drift_translation_per_m = 0.005;      ///< m per m
+  double drift_rotation_per_m = 0.05 * M_PI / 180.0;  ///< rad per m
 };
 
 /// Covariance of a relative pose predicted by the graph.
@@ -34,6 +44,7 @@ struct PathCovariance {
   Matrix6d covariance = Matrix6d::Zero();  ///< right perturbation, see the file comment
   int edges = 0;                           ///< edges on the path
   int loop_edges = 0;                      ///< of which loop edges
+  double odometry_length_m = 0;            ///< summed translation of the odometry edges on the path
 };
 
 /// Result of testing one loop transform against the graph.
@@ -42,7 +53,7 @@ struct ConsistencyCheck {
   bool consistent = true;
   double chi2 = 0;          ///< Mahalanobis distance squared
   Vector6d error = Vector6d::Zero();  ///< measured minus predicted (x, y, z [m], rotation vector [rad])
-  PathCovariance path;
+  PathCovariance path;  ///< covariance including the drift terms
 };
 
 /// Adjoint of T over (translation, rotation) under the right-perturbation convention:
@@ -54,22 +65,25 @@ Matrix6d adjoint(const Eigen::Isometry3d& T);
 Matrix6d covariance_from_information(const Matrix6d& information);
 
 /// Relative-pose uncertainty between graph nodes along active edges. The path is the one of least
-/// summed translational variance (Dijkstra; trace of each edge's translation covariance), then
-/// the full 6x6 covariance is compounded along it to first order. That is not the marginal of
-/// the whole graph (parallel paths would only shrink it), so the gate errs on the wide side.
-/// Edge covariances are cached by edge index (edges are only ever appended).
+/// summed translational 1-sigma (Dijkstra; per edge sqrt(trace of its translation covariance) +
+/// drift_per_m * its length for odometry edges), then the full 6x6 covariance is compounded
+/// along it to first order. That is not the marginal of the whole graph (parallel paths would
+/// only shrink it), so the gate errs on the wide side. Edge covariances are cached by edge index
+/// (edges are only ever appended).
 class RelativePoseUncertainty {
  public:
-  /// Covariance of T_from_to; nullopt when no active path connects the nodes.
-  std::optional<PathCovariance> between(const PoseGraph& graph, int from, int to);
+  /// Covariance of T_from_to (drift not included, see odometry_length_m); nullopt when no active
+  /// path connects the nodes.
+  std::optional<PathCovariance> between(const PoseGraph& graph, int from, int to, double drift_per_m = 0.0);
 
  private:
   std::vector<Matrix6d> edge_covariance_;
-  std::vector<double> edge_weight_;
+  std::vector<double> edge_sigma_;  // sqrt(trace) of each edge's translation covariance, m
 };
 
 /// Mahalanobis test of a measured T_from_to (covariance `measurement_covariance`, same
-/// convention) against the graph's current poses T_map_from^-1 T_map_to.
+/// convention) against the graph's current poses T_map_from^-1 T_map_to; the path covariance is
+/// widened by the drift terms of `options` times the path's odometry length.
 ConsistencyCheck check_loop_consistency(const PoseGraph& graph, int from, int to, const Eigen::Isometry3d& T_from_to,
                                         const Matrix6d& measurement_covariance, const ConsistencyGateOptions& options,
                                         RelativePoseUncertainty& uncertainty);
