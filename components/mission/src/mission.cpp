@@ -1,6 +1,7 @@
 #include "kestrel/mission/mission.h"
 
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -71,17 +72,38 @@ std::vector<planning::CellChange> ground_slab(const sim::World& world, double re
   return out;
 }
 
-// Ground-truth occupancy of the static world at the map resolution.
+// Ground-truth occupancy of the world at take-off at the map resolution: every cell centre (on a
+// lattice from the world bounds' corner) inside a primitive or closer than half a cell to its
+// surface. Each primitive only visits the cells of its own bounding box: sweeping the whole
+// bounds (loop_course: 78 x 55 x 14 m = 60 M cells, each against every primitive) took minutes
+// before the first frame.
 std::vector<planning::CellChange> ground_truth_cells(const sim::World& world, double resolution) {
-  std::vector<planning::CellChange> out;
   const Eigen::AlignedBox3d b = world.bounds();
-  for (double x = b.min().x(); x <= b.max().x(); x += resolution)
-    for (double y = b.min().y(); y <= b.max().y(); y += resolution)
-      for (double z = world.ground_height() + 0.5 * resolution; z <= b.max().z() + resolution; z += resolution) {
-        const Eigen::Vector3d p(x, y, z);
-        if (world.occupied(p, 0.0) || world.distance_to_nearest_surface(p, 0.0) < 0.5 * resolution)
+  const double half = 0.5 * resolution;
+  const Eigen::Vector3d origin(b.min().x(), b.min().y(), world.ground_height() + half);
+  const Eigen::Vector3d top(b.max().x(), b.max().y(), b.max().z() + resolution);
+  Eigen::Vector3i n;
+  for (int a = 0; a < 3; ++a) n[a] = std::max(0, static_cast<int>(std::floor((top[a] - origin[a]) / resolution)) + 1);
+  std::vector<bool> marked(static_cast<size_t>(n.x()) * n.y() * n.z(), false);
+  std::vector<planning::CellChange> out;
+  for (const sim::Primitive& prim : world.primitives_at(0.0)) {
+    const Eigen::AlignedBox3d box = sim::bounds(prim);
+    Eigen::Vector3i lo, hi;
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::max(0, static_cast<int>(std::ceil((box.min()[a] - half - origin[a]) / resolution)));
+      hi[a] = std::min(n[a] - 1, static_cast<int>(std::floor((box.max()[a] + half - origin[a]) / resolution)));
+    }
+    for (int i = lo.x(); i <= hi.x(); ++i)
+      for (int j = lo.y(); j <= hi.y(); ++j)
+        for (int k = lo.z(); k <= hi.z(); ++k) {
+          const size_t index = (static_cast<size_t>(i) * n.y() + j) * n.z() + k;
+          if (marked[index]) continue;
+          const Eigen::Vector3d p = origin + resolution * Eigen::Vector3d(i, j, k);
+          if (sim::signed_distance(prim, p) >= half) continue;
+          marked[index] = true;
           out.push_back(planning::CellChange::from_point(p, resolution, 1.0f));
-      }
+        }
+  }
   return out;
 }
 
@@ -209,6 +231,10 @@ MissionSpec MissionSpec::load(const std::string& path) {
   s.slam.min_inliers = static_cast<int>(sl.get_int("min_inliers", s.slam.min_inliers, 6, 1000));
   s.slam.reintegrate_map = sl.get_bool("reintegrate_map", s.slam.reintegrate_map);
   sl.reject_unknown();
+  const Parameters rt = p.child("realtime");
+  s.realtime.map_every_n_frames =
+      static_cast<int>(rt.get_int("map_every_n_frames", s.realtime.map_every_n_frames, 1, 1000));
+  rt.reject_unknown();
   const Parameters pass = p.child("pass");
   s.pass.reach_goal = pass.get_bool("reach_goal", s.pass.reach_goal);
   s.pass.max_collisions = static_cast<int>(pass.get_int("max_collisions", s.pass.max_collisions, 0, 100000));
@@ -258,18 +284,34 @@ nlohmann::json MissionResult::to_json(const MissionSpec& spec) const {
                {"nodes", slam.nodes},
                {"loops_accepted", slam.loops_accepted},
                {"loops_rejected", slam.loops_rejected},
+               {"optimizations", slam.optimizations},
                {"map_rebuilds", slam.map_rebuilds},
                {"ate_vo_rmse_m", slam.ate_vo_rmse_m},
                {"ate_slam_rmse_m", slam.ate_slam_rmse_m},
                {"ate_keyframes_rmse_m", slam.ate_keyframes_rmse_m}};
-  if (realtime.enabled)
+  if (realtime.enabled) {
+    auto stage = [&](const StageRecord& r) { return nlohmann::json{{"frames", r.frames}, {"latency_ms", stat(r.latency_ms)}}; };
     j["realtime"] = {{"camera_rate_hz", realtime.camera_rate_hz},
+                     {"resolution", {spec.image_width, spec.image_height}},
+                     {"map_every_n_frames", realtime.map_every_n_frames},
                      {"frames_expected", realtime.frames_expected},
                      {"frames_rendered", realtime.frames_rendered},
                      {"frames_processed", realtime.frames_processed},
                      {"frames_dropped", realtime.frames_dropped},
+                     {"camera_dropped", realtime.camera_dropped},
+                     {"map_offered", realtime.map_offered},
+                     {"map_dropped", realtime.map_dropped},
                      {"kept_up", realtime.kept_up},
-                     {"stale_hover_s", realtime.stale_hover_s}};
+                     {"stale_hover_s", realtime.stale_hover_s},
+                     // Frames each stage finished and image stamp -> that stage's output.
+                     {"stages",
+                      {{"render", stage(realtime.render)},
+                       {"stereo_depth", stage(realtime.depth)},
+                       {"odometry", stage(realtime.odometry)},
+                       {"slam_keyframe", stage(realtime.slam)},
+                       {"mapping", stage(realtime.mapping)},
+                       {"planning", stage(realtime.planning)}}}};
+  }
   j["wall_time_s"] = wall_time_s;
   j["cpu_time_s"] = cpu_time_s;
   j["peak_rss_mb"] = peak_rss_mb;
@@ -329,9 +371,12 @@ class Pipeline {
     reset_planner();
   }
 
-  Perception perceive(double t, const sim::StereoFrame& frame, const Eigen::Isometry3d& T_map_base_true) {
+  /// `stamp`: the image's wall-clock stamp, the origin of the per-stage latencies.
+  Perception perceive(double t, Clock::time_point stamp, const sim::StereoFrame& frame,
+                      const Eigen::Isometry3d& T_map_base_true) {
     Perception p;
     p.t = t;
+    p.stamp = stamp;
     p.T_map_base_true = T_map_base_true;
     // VO + SLAM on a second thread while this one computes the disparity: independent inputs,
     // so the result does not depend on the scheduling (lockstep stays deterministic).
@@ -349,6 +394,7 @@ class Pipeline {
     p.rays.reserve(d.cloud.free_rays.size());
     for (const auto& r : d.cloud.free_rays) p.rays.emplace_back(r.x, r.y, r.z);
     p.times.depth_ms = ms_since(t0);
+    p.times.depth_done_ms = ms_since(stamp);
     estimate.get();
     if (spec_.pose_source == "ground_truth") p.T_map_base = T_map_base_true;
     return p;
@@ -376,6 +422,7 @@ class Pipeline {
     std::vector<planning::CellChange> changes;
     if (!rebuilt) append_changes(inserted.delta, &changes);
     times->mapping_ms = ms_since(t0);
+    times->mapping_done_ms = ms_since(p.stamp);
 
     t0 = Clock::now();
     PlanOutput out;
@@ -408,6 +455,7 @@ class Pipeline {
   const graph_slam::GraphSlam* slam() const { return slam_.get(); }
   graph_slam::GraphSlam* slam() { return slam_.get(); }
   int map_rebuilds() const { return map_rebuilds_; }
+  int optimizations() const { return optimizations_; }
 
  private:
   static stereo::StereoDepthOptions depth_options(const MissionSpec& spec, const StereoCalibration& calib) {
@@ -441,6 +489,7 @@ class Pipeline {
     auto t0 = Clock::now();
     const auto vo = odometry_.process(t, frame.left, frame.right);
     p->times.odometry_ms = ms_since(t0);
+    p->times.odometry_done_ms = ms_since(p->stamp);
     p->status = vo.status;
     p->T_odom_base = vo.T_odom_base;
     if (slam_) {
@@ -452,7 +501,12 @@ class Pipeline {
             slam_->process(graph_slam::to_slam_keyframe(odometry_.last_keyframe(), since_keyframe_.take(), vo));
         p->node = out.node;
         T_map_odom_ = out.T_map_odom;
-        if (out.optimized) {
+        if (out.optimized) ++optimizations_;
+        // Re-integrate only after an optimisation that kept its new loop edge. When the consistency
+        // check switched the new edge off, the optimisation ran on the graph it already had: the
+        // keyframes barely move, and a rebuild would re-insert every keyframe cloud for nothing
+        // (urban_canyon: 58 rebuilds, 0 loops kept).
+        if (out.optimized && out.loop && out.loop->accepted) {
           const std::vector<Eigen::Isometry3d> poses = slam_->poses();
           for (size_t i = 0; i < poses.size(); ++i)
             p->corrected_cameras[static_cast<int64_t>(i)] = poses[i] * T_base_camera_;
@@ -461,6 +515,7 @@ class Pipeline {
       }
     }
     p->T_map_base = T_map_odom_ * vo.T_odom_base;
+    p->times.estimate_done_ms = ms_since(p->stamp);
   }
 
   void reset_planner() {
@@ -486,6 +541,7 @@ class Pipeline {
   std::unique_ptr<planning::Planner> planner_;
   size_t goal_index_ = 0;
   int map_rebuilds_ = 0;
+  int optimizations_ = 0;  // written by the front stage only
 };
 
 // Ground-truth scoring, fed by the simulation (every vehicle step) and the pipeline (every
@@ -518,13 +574,14 @@ class Scorer {
     if (p.status != stereo_odometry::TrackingStatus::kOk) ++r->tracking_lost;
   }
 
-  void finish(const graph_slam::GraphSlam* slam, int map_rebuilds, MissionResult* r) const {
+  void finish(const graph_slam::GraphSlam* slam, int optimizations, int map_rebuilds, MissionResult* r) const {
     const double n = static_cast<double>(std::max<size_t>(1, r->true_positions.size()));
     r->ate_rmse_m = std::sqrt(sq_flown_ / n);
     r->slam.enabled = slam != nullptr;
     r->slam.ate_vo_rmse_m = std::sqrt(sq_vo_ / n);
     r->slam.ate_slam_rmse_m = slam ? r->ate_rmse_m : 0.0;
     r->slam.map_rebuilds = map_rebuilds;
+    r->slam.optimizations = optimizations;
     if (!slam) return;
     r->slam.nodes = static_cast<int>(slam->num_nodes());
     for (const auto& e : slam->loop_events()) (e.accepted ? r->slam.loops_accepted : r->slam.loops_rejected)++;
@@ -551,16 +608,17 @@ class Scorer {
 };
 
 double optimal_length(const sim::World& world, const MissionSpec& spec, const std::vector<Eigen::Vector3d>& goals) {
-  // The reference: the same planner on the ground-truth world, leg by leg from the start.
-  const auto slab = ground_slab(world, spec.map_resolution_m, 3.0);
-  const auto truth = ground_truth_cells(world, spec.map_resolution_m);
+  // The reference: the same planner on the ground-truth world, leg by leg from the start. One
+  // planner for all legs: loading the world (slab + obstacles, inflated) is the expensive part
+  // on a large world, a new goal only restarts the search.
+  planning::Planner reference(planner_options(spec));
+  reference.set_goal(goals.front());
+  reference.apply_changes(ground_slab(world, spec.map_resolution_m, 3.0));
+  reference.apply_changes(ground_truth_cells(world, spec.map_resolution_m));
   Eigen::Vector3d from = spec.start;
   double length = 0;
   for (const auto& g : goals) {
-    planning::Planner reference(planner_options(spec));
     reference.set_goal(g);
-    reference.apply_changes(slab);
-    reference.apply_changes(truth);
     reference.update_start(from);
     const auto plan = reference.plan();
     if (!plan.has_path()) return 0;
@@ -595,7 +653,7 @@ void run_lockstep(const MissionSpec& spec, const RunOptions& options, sim::Stere
     const sim::StereoFrame frame = renderer.render(T_map_base_true, t);
     const double render_ms = ms_since(stamp);
     const auto t0 = Clock::now();  // lockstep latency starts when the frame is there
-    Perception p = pipeline.perceive(t, frame, T_map_base_true);
+    Perception p = pipeline.perceive(t, t0, frame, T_map_base_true);
     p.times.render_ms = render_ms;
     const Eigen::Vector3d p_est = p.T_map_base.translation();
     const auto plan = pipeline.map_and_plan(p, p_est, goal_index, &p.times);
@@ -629,19 +687,24 @@ void run_lockstep(const MissionSpec& spec, const RunOptions& options, sim::Stere
 }
 
 // Real time: this thread is the world (vehicle dynamics on the wall clock, the camera at its
-// rate); a front thread runs stereo depth || VO -> SLAM and the controller, a back thread
-// mapping and planning. Each hand-over keeps only the newest item, so a slow stage drops
-// stale frames instead of queueing latency (SLAM keyframes and loop corrections are never
-// dropped between the stages: the map must hold every node's cloud).
+// rate); a front thread runs stereo depth || VO -> SLAM and the controller on every frame it can
+// take, a back thread mapping and planning at the lower rate of RealtimeSettings. Each hand-over
+// keeps only the newest item, so a slow stage drops stale frames instead of queueing latency
+// (SLAM keyframes and loop corrections are never dropped between the stages: the map must hold
+// every node's cloud). The back thread runs at a lower scheduling priority: on a shared machine
+// the estimate the vehicle flies on matters more than a fresher map.
 void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::StereoRenderer& renderer,
                   Pipeline& pipeline, const std::vector<Eigen::Vector3d>& goals, Scorer& scorer,
                   MissionResult& result) {
   const double rate = options.realtime_rate_hz > 0 ? options.realtime_rate_hz : spec.camera_rate_hz;
   const double period = 1.0 / rate;
+  const int map_every = spec.realtime.map_every_n_frames;
   // Without a fresh estimate for this long the vehicle hovers rather than flying blind.
   const double stale_after_s = std::max(0.5, 5.0 * period);
-  result.realtime.enabled = true;
-  result.realtime.camera_rate_hz = rate;
+  RealtimeStats& rt = result.realtime;
+  rt.enabled = true;
+  rt.camera_rate_hz = rate;
+  rt.map_every_n_frames = map_every;
 
   struct Captured {
     double t = 0;
@@ -669,9 +732,11 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
     stop = true;
     cv.notify_all();
   };
+  auto ordinary = [](const Perception& p) { return p.node < 0 && p.corrected_cameras.empty(); };
 
   std::thread front([&] {
     try {
+      int since_mapped = map_every;  // the first frame is mapped
       for (;;) {
         Captured c;
         {
@@ -682,21 +747,26 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
           camera_slot.reset();
         }
         const double wait_ms = ms_since(c.stamp) - c.render_ms;
-        Perception p = pipeline.perceive(c.t, c.frame, c.T_map_base_true);
-        p.stamp = c.stamp;
+        Perception p = pipeline.perceive(c.t, c.stamp, c.frame, c.T_map_base_true);
         p.times.render_ms = c.render_ms;
         p.times.wait_ms = wait_ms;
         const auto tc = Clock::now();
         std::lock_guard<std::mutex> lock(m);
+        rt.depth.add(p.times.depth_done_ms);
+        rt.odometry.add(p.times.odometry_done_ms);
+        if (p.times.slam_ms > 0) rt.slam.add(p.times.estimate_done_ms);
         latest_estimate = p.T_map_base.translation();
         command = follower.command(latest_estimate, yaw_of(p.T_map_base));
         command_t = p.t;
         p.times.control_ms = ms_since(tc);
         scorer.frame(p, &result);
+        if (ordinary(p) && ++since_mapped < map_every) continue;  // not for the mapper (by design, not a drop)
+        since_mapped = 0;
+        ++rt.map_offered;
         // An ordinary frame still waiting for the back stage is superseded by this one.
-        if (!map_queue.empty() && map_queue.back().node < 0 && map_queue.back().corrected_cameras.empty()) {
+        if (!map_queue.empty() && ordinary(map_queue.back())) {
           map_queue.pop_back();
-          ++result.realtime.frames_dropped;
+          ++rt.map_dropped;
         }
         map_queue.push_back(std::move(p));
         cv.notify_all();
@@ -707,6 +777,9 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
   });
 
   std::thread back([&] {
+    // Per-thread niceness (Linux: the calling thread only; the mapper's workers inherit it).
+    // Failing to lower the priority is harmless, so the result is ignored.
+    (void)setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 5);
     try {
       for (;;) {
         Perception p;
@@ -732,8 +805,10 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
           follower.clear();
         }
         times.end_to_end_ms = ms_since(p.stamp);
+        rt.mapping.add(times.mapping_done_ms);
+        rt.planning.add(times.end_to_end_ms);
         result.steps.push_back(times);
-        ++result.realtime.frames_processed;
+        ++rt.frames_processed;
       }
     } catch (...) {
       fail(std::current_exception());
@@ -742,56 +817,57 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
 
   Progress progress("mission " + spec.name + " (real time)", static_cast<size_t>(spec.max_time_s), options.quiet);
   auto fly = [&] {
-  Vehicle vehicle(spec.start, spec.start_yaw, spec.limits, spec.wind_mps);
-  const auto t0 = Clock::now();
-  auto last = t0;
-  double next_frame_t = 0;
-  const double tick = std::min(0.01, period);
-  for (;;) {
-    const auto now = Clock::now();
-    const double t = std::chrono::duration<double>(now - t0).count();
-    VehicleCommand cmd;
-    bool done = false;
-    {
-      std::lock_guard<std::mutex> lock(m);
-      if (failure) break;
-      if (t - command_t <= stale_after_s) cmd = command;
-      else if (command_t > -1e9) result.realtime.stale_hover_s += std::chrono::duration<double>(now - last).count();
-    }
-    vehicle.step(cmd, std::chrono::duration<double>(now - last).count());
-    last = now;
-    const Eigen::Isometry3d T_true = vehicle.pose();
-    scorer.vehicle_at(T_true.translation(), t, &result);
-    result.flight_time_s = t;
-    {
-      std::lock_guard<std::mutex> lock(m);
-      if ((T_true.translation() - goals[goal_index]).norm() < spec.goal_tolerance_m) {
-        if (goal_index + 1 == goals.size()) result.reached_goal = done = true;
-        else ++goal_index;
-      }
-    }
-    if (done || t > spec.max_time_s) break;
-    if (t >= next_frame_t) {
-      Captured c;
-      c.t = t;
-      c.stamp = now;
-      c.T_map_base_true = T_true;
-      c.frame = renderer.render(T_true, t);
-      c.render_ms = ms_since(now);
-      ++result.realtime.frames_rendered;
+    Vehicle vehicle(spec.start, spec.start_yaw, spec.limits, spec.wind_mps);
+    const auto t0 = Clock::now();
+    auto last = t0;
+    double next_frame_t = 0;
+    const double tick = std::min(0.01, period);
+    for (;;) {
+      const auto now = Clock::now();
+      const double t = std::chrono::duration<double>(now - t0).count();
+      VehicleCommand cmd;
+      bool done = false;
       {
         std::lock_guard<std::mutex> lock(m);
-        if (camera_slot) ++result.realtime.frames_dropped;
-        camera_slot = std::move(c);
+        if (failure) break;
+        if (t - command_t <= stale_after_s) cmd = command;
+        else if (command_t > -1e9) rt.stale_hover_s += std::chrono::duration<double>(now - last).count();
       }
-      cv.notify_all();
-      // A render slower than the period delays the next frame (a camera cannot catch up).
-      next_frame_t = std::max(next_frame_t + period, ms_since(t0) * 1e-3);
+      vehicle.step(cmd, std::chrono::duration<double>(now - last).count());
+      last = now;
+      const Eigen::Isometry3d T_true = vehicle.pose();
+      scorer.vehicle_at(T_true.translation(), t, &result);
+      result.flight_time_s = t;
+      {
+        std::lock_guard<std::mutex> lock(m);
+        if ((T_true.translation() - goals[goal_index]).norm() < spec.goal_tolerance_m) {
+          if (goal_index + 1 == goals.size()) result.reached_goal = done = true;
+          else ++goal_index;
+        }
+      }
+      if (done || t > spec.max_time_s) break;
+      if (t >= next_frame_t) {
+        Captured c;
+        c.t = t;
+        c.stamp = now;
+        c.T_map_base_true = T_true;
+        c.frame = renderer.render(T_true, t);
+        c.render_ms = ms_since(now);
+        {
+          std::lock_guard<std::mutex> lock(m);
+          ++rt.frames_rendered;
+          rt.render.add(c.render_ms);
+          if (camera_slot) ++rt.camera_dropped;
+          camera_slot = std::move(c);
+        }
+        cv.notify_all();
+        // A render slower than the period delays the next frame (a camera cannot catch up).
+        next_frame_t = std::max(next_frame_t + period, ms_since(t0) * 1e-3);
+      }
+      progress.update(static_cast<size_t>(t));
+      std::this_thread::sleep_until(t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
+                                             std::min(next_frame_t, t + tick))));
     }
-    progress.update(static_cast<size_t>(t));
-    std::this_thread::sleep_until(t0 + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(
-                                           std::min(next_frame_t, t + tick))));
-  }
   };
   try {
     fly();
@@ -801,19 +877,22 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
   {
     std::lock_guard<std::mutex> lock(m);
     stop = true;
-    // Frames still in a hand-over never reached the pipeline's end.
-    if (camera_slot) ++result.realtime.frames_dropped;
-    result.realtime.frames_dropped += static_cast<int>(map_queue.size());
   }
   cv.notify_all();
   front.join();
   back.join();
+  // Frames still in a hand-over never reached the stage waiting for them (counted after the
+  // joins: a frame in flight in the front stage is handed over before it stops).
+  if (camera_slot) ++rt.camera_dropped;
+  rt.map_dropped += static_cast<int>(map_queue.size());
   progress.finish();
   if (failure) std::rethrow_exception(failure);
   pipeline.finish_mapping();
-  // Kept up = the camera delivered its rate AND the pipeline planned on (almost) every frame.
-  result.realtime.frames_expected = 1 + static_cast<int>(std::floor(result.flight_time_s * rate));
-  result.realtime.kept_up = result.realtime.frames_processed >= 0.95 * result.realtime.frames_expected;
+  rt.frames_dropped = rt.camera_dropped + rt.map_dropped;
+  rt.frames_expected = 1 + static_cast<int>(std::floor(result.flight_time_s * rate));
+  const double expected = rt.frames_expected;
+  rt.kept_up = rt.frames_rendered >= 0.95 * expected && rt.depth.frames >= 0.95 * expected &&
+               rt.mapping.frames >= 0.95 * rt.map_offered;
 }
 
 void write_outputs(const MissionSpec& spec, const MissionResult& result, const octomap_mapper::Mapper& mapper,
@@ -867,7 +946,7 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
   if (options.realtime) run_realtime(spec, options, renderer, pipeline, goals, scorer, result);
   else run_lockstep(spec, options, renderer, pipeline, goals, scorer, result);
   if (pipeline.slam() && pipeline.slam()->num_nodes() > 0) pipeline.slam()->optimize();
-  scorer.finish(pipeline.slam(), pipeline.map_rebuilds(), &result);
+  scorer.finish(pipeline.slam(), pipeline.optimizations(), pipeline.map_rebuilds(), &result);
 
   if (spec.pass.reach_goal && !result.reached_goal) result.failure = "goal not reached within max_time_s";
   else if (result.collisions > spec.pass.max_collisions) result.failure = "collisions";

@@ -2,6 +2,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <string>
 #include <filesystem>
@@ -24,11 +25,28 @@ int run_one(const std::vector<std::string>& argv) {
   const bool realtime = args.flag("realtime");
   const double rate = args.get_double("rate", 0);
   const std::string slam = args.get("slam", "");
+  const double map_every = args.get_double("map-every", 0);
+  const std::string resolution = args.get("resolution", "");
   args.reject_unknown();
   if (rate < 0 || rate > 100) throw cli::UsageError("--rate must be in (0, 100] Hz");
   if (rate > 0 && !realtime) throw cli::UsageError("--rate needs --realtime");
   if (!slam.empty() && slam != "on" && slam != "off") throw cli::UsageError("--slam takes on or off");
+  if (map_every != 0 && (map_every < 1 || map_every > 1000 || map_every != std::floor(map_every)))
+    throw cli::UsageError("--map-every takes a whole number of frames in [1, 1000]");
+  if (map_every > 0 && !realtime) throw cli::UsageError("--map-every needs --realtime");
+  int width = 0, height = 0;
+  if (!resolution.empty()) {
+    char tail = 0;
+    if (std::sscanf(resolution.c_str(), "%dx%d%c", &width, &height, &tail) != 2 || width < 64 || height < 48 ||
+        width > 4096 || height > 4096)
+      throw cli::UsageError("--resolution takes WIDTHxHEIGHT, e.g. 320x240 (64x48 .. 4096x4096)");
+  }
   MissionSpec spec = MissionSpec::load(args.positionals()[0]);
+  if (width > 0) {
+    spec.image_width = width;
+    spec.image_height = height;
+  }
+  if (map_every > 0) spec.realtime.map_every_n_frames = static_cast<int>(map_every);
   if (!pose_source.empty()) spec.pose_source = pose_source;
   if (max_time > 0) spec.max_time_s = max_time;
   if (!slam.empty()) spec.slam.enabled = slam == "on";
@@ -59,10 +77,20 @@ int run_one(const std::vector<std::string>& argv) {
                 j["latency_ms"]["median"].get<double>(), j["latency_ms"]["p95"].get<double>(),
                 j["stage_ms"]["stereo_depth"]["median"].get<double>(), j["stage_ms"]["odometry"]["median"].get<double>(),
                 j["stage_ms"]["mapping"]["median"].get<double>(), j["stage_ms"]["planning"]["median"].get<double>());
-    if (r.realtime.enabled)
-      std::printf("  real time at %.0f Hz: %d frames expected, %d rendered, %d processed, %d dropped -> %s\n",
-                  r.realtime.camera_rate_hz, r.realtime.frames_expected, r.realtime.frames_rendered, r.realtime.frames_processed,
-                  r.realtime.frames_dropped, r.realtime.kept_up ? "kept up" : "did NOT keep up");
+    if (r.realtime.enabled) {
+      const RealtimeStats& rt = r.realtime;
+      std::printf("  real time at %.0f Hz, %dx%d, mapper every %d-th frame + keyframes: %d frames expected, %d rendered,"
+                  " depth/VO took %d/%d (%d dropped before them), mapper took %d of %d offered (%d dropped) -> %s\n",
+                  rt.camera_rate_hz, spec.image_width, spec.image_height, rt.map_every_n_frames, rt.frames_expected,
+                  rt.frames_rendered, rt.depth.frames, rt.odometry.frames, rt.camera_dropped, rt.mapping.frames,
+                  rt.map_offered, rt.map_dropped, rt.kept_up ? "kept up" : "did NOT keep up");
+      const auto& st = j["realtime"]["stages"];
+      std::printf("  image stamp -> output, median / p95 ms:");
+      for (const char* k : {"render", "stereo_depth", "odometry", "slam_keyframe", "mapping", "planning"})
+        std::printf(" %s %.0f/%.0f", k, st[k]["latency_ms"]["median"].get<double>(),
+                    st[k]["latency_ms"]["p95"].get<double>());
+      std::printf("\n");
+    }
     std::printf("  report: %s/report.json  pictures: %s/map.png %s/timing.png\n", out.c_str(), out.c_str(),
                 out.c_str());
   }
@@ -83,8 +111,9 @@ int run_suite(const std::vector<std::string>& argv) {
   nlohmann::json all = nlohmann::json::array();
   bool every = true;
   if (!json)
-    std::printf("%-22s %-6s %-5s %8s %8s %9s %6s %7s %8s %6s\n", "mission", "result", "goal", "flown_m", "optim_m",
-                "clear_m", "coll", "ATE_m", "ATE_VO_m", "loops");
+    std::printf("%-14s %-6s %-5s %7s %7s %7s %7s %4s %7s %8s %7s %5s %8s %8s %7s %7s\n", "mission", "result", "goal",
+                "time_s", "flown_m", "optim_m", "clear_m", "coll", "ATE_m", "ATE_VO_m", "replans", "loops", "rebuilds",
+                "lat_med", "lat_p95", "wall_s");
   for (const auto& f : files) {
     MissionSpec spec = MissionSpec::load(f);
     if (max_time > 0) spec.max_time_s = std::min(spec.max_time_s, max_time);
@@ -94,11 +123,15 @@ int run_suite(const std::vector<std::string>& argv) {
     const MissionResult r = run_mission(spec, options);
     every = every && r.passed;
     all.push_back(r.to_json(spec));
-    if (!json)
-      std::printf("%-22s %-6s %-5s %8.1f %8.1f %9.2f %6d %7.3f %8.3f %6s\n", spec.name.c_str(),
-                  r.passed ? "pass" : "FAIL", r.reached_goal ? "yes" : "no", r.path_length_m, r.optimal_length_m,
-                  r.min_clearance_m, r.collisions, r.ate_rmse_m, r.slam.ate_vo_rmse_m,
-                  r.slam.enabled ? std::to_string(r.slam.loops_accepted).c_str() : "off");
+    if (!json) {
+      const nlohmann::json j = all.back();
+      std::printf("%-14s %-6s %-5s %7.1f %7.1f %7.1f %7.2f %4d %7.3f %8.3f %7d %5s %8s %8.1f %8.1f %7.0f\n",
+                  spec.name.c_str(), r.passed ? "pass" : "FAIL", r.reached_goal ? "yes" : "no", r.flight_time_s,
+                  r.path_length_m, r.optimal_length_m, r.min_clearance_m, r.collisions, r.ate_rmse_m,
+                  r.slam.ate_vo_rmse_m, r.replans, r.slam.enabled ? std::to_string(r.slam.loops_accepted).c_str() : "off",
+                  r.slam.enabled ? std::to_string(r.slam.map_rebuilds).c_str() : "-",
+                  j["latency_ms"]["median"].get<double>(), j["latency_ms"]["p95"].get<double>(), r.wall_time_s);
+    }
     std::fflush(stdout);
   }
   if (json) std::printf("%s\n", nlohmann::json{{"missions", all}, {"all_passed", every}}.dump(2).c_str());
@@ -110,11 +143,14 @@ int run_suite(const std::vector<std::string>& argv) {
 
 KESTREL_REGISTER_COMMAND("mission run", "fly a closed-loop simulated mission and write its report",
                          "kestrel mission run config/missions/X.yaml [--out DIR] [--json] [--max-time S]\n"
-                         "        [--pose-source odometry|ground_truth] [--slam on|off] [--realtime [--rate HZ]]\n"
+                         "        [--pose-source odometry|ground_truth] [--slam on|off] [--resolution WxH]\n"
+                         "        [--realtime [--rate HZ] [--map-every N]]\n"
                          "Writes DIR/report.json (keys in docs/cli.md), estimate.tum, groundtruth.tum, map.bt,\n"
                          "map.png and timing.png. Exit 0 when the mission's pass criteria hold, 1 otherwise.\n"
                          "--realtime: the camera renders at the mission's rate (or --rate) on the wall clock while\n"
-                         "the vehicle flies; the pipeline runs on its own threads and drops stale frames.",
+                         "the vehicle flies; depth and VO run on every frame, the mapper/planner on SLAM keyframes,\n"
+                         "loop corrections and every N-th frame (--map-every, default the mission's\n"
+                         "realtime.map_every_n_frames); stale frames are dropped and counted per stage.",
                          kestrel::mission::run_one);
 KESTREL_REGISTER_COMMAND("mission suite", "fly every mission of a folder and print a table",
                          "kestrel mission suite [--missions config/missions] [--out out/suite] [--max-time S] [--json]",

@@ -42,15 +42,48 @@ TEST(Mission, RealtimeRunAccountsForEveryFrame) {
   options.quiet = true;
   options.realtime = true;
   options.realtime_rate_hz = 20;
+  spec.realtime.map_every_n_frames = 3;
   const MissionResult r = run_mission(spec, options);
-  EXPECT_TRUE(r.realtime.enabled);
-  EXPECT_EQ(r.realtime.camera_rate_hz, 20);
-  EXPECT_GT(r.realtime.frames_rendered, 0);
-  EXPECT_LE(r.realtime.frames_rendered, r.realtime.frames_expected + 1);
-  EXPECT_LE(r.realtime.frames_processed + r.realtime.frames_dropped, r.realtime.frames_rendered);
-  EXPECT_EQ(static_cast<int>(r.steps.size()), r.realtime.frames_processed);
-  EXPECT_EQ(r.to_json(spec)["mode"], "real time, one process");
+  const RealtimeStats& rt = r.realtime;
+  EXPECT_TRUE(rt.enabled);
+  EXPECT_EQ(rt.camera_rate_hz, 20);
+  EXPECT_EQ(rt.map_every_n_frames, 3);
+  EXPECT_GT(rt.frames_rendered, 0);
+  EXPECT_LE(rt.frames_rendered, rt.frames_expected + 1);
+  // Every rendered frame is either taken by depth + VO or counted as dropped before them.
+  EXPECT_EQ(rt.frames_rendered, rt.depth.frames + rt.camera_dropped);
+  EXPECT_EQ(rt.depth.frames, rt.odometry.frames);
+  // The mapper is offered at least every third frame; each offered frame is mapped or dropped.
+  EXPECT_GE(3 * rt.map_offered, rt.depth.frames);
+  EXPECT_LE(rt.map_offered, rt.depth.frames);
+  EXPECT_EQ(rt.map_offered, rt.mapping.frames + rt.map_dropped);
+  EXPECT_EQ(rt.mapping.frames, rt.planning.frames);
+  EXPECT_EQ(rt.frames_processed, rt.planning.frames);
+  EXPECT_EQ(rt.frames_dropped, rt.camera_dropped + rt.map_dropped);
+  EXPECT_EQ(static_cast<int>(r.steps.size()), rt.frames_processed);
+  EXPECT_EQ(rt.depth.latency_ms.size(), static_cast<size_t>(rt.depth.frames));
+  // Latencies are measured from the image stamp, so each later stage's median is not smaller.
+  const nlohmann::json j = r.to_json(spec);
+  EXPECT_EQ(j["mode"], "real time, one process");
+  const auto& st = j["realtime"]["stages"];
+  EXPECT_GE(st["stereo_depth"]["latency_ms"]["median"].get<double>(), st["render"]["latency_ms"]["median"].get<double>());
+  EXPECT_GE(st["planning"]["latency_ms"]["median"].get<double>(), st["mapping"]["latency_ms"]["median"].get<double>());
+  EXPECT_EQ(j["realtime"]["resolution"][0], spec.image_width);
   EXPECT_GE(r.flight_time_s, 3.0);
+}
+
+TEST(Mission, RealtimeSettingsAreReadAndValidated) {
+  const std::string path = ::testing::TempDir() + "/realtime_mission.yaml";
+  const std::string world = "world: " + std::filesystem::absolute("config/worlds/iron_tank.yaml").string() + "\n";
+  std::ofstream(path) << world << "realtime: {map_every_n_frames: 5}\n";
+  EXPECT_EQ(MissionSpec::load(path).realtime.map_every_n_frames, 5);
+  std::ofstream(path) << world << "realtime: {map_every_n_frames: 0}\n";
+  try {
+    MissionSpec::load(path);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("realtime.map_every_n_frames"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Mission, SlamSettingsAreReadAndValidated) {

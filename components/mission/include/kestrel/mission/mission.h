@@ -38,6 +38,14 @@ struct SlamSettings {
   bool reintegrate_map = true;           ///< rebuild the map from keyframes at the corrected poses
 };
 
+/// Real-time mode (RunOptions::realtime) only. Stereo depth and VO take every camera frame; the
+/// mapper and planner integrate at a lower rate, as a vehicle's computer would: every SLAM keyframe
+/// (its cloud must be in the mapper's keyframe store for re-integration), every loop correction,
+/// and otherwise every `map_every_n_frames`-th frame.
+struct RealtimeSettings {
+  int map_every_n_frames = 4;  ///< 1 = offer every frame to the mapper (it still drops what it cannot keep up with)
+};
+
 struct MissionSpec {
   std::string name;
   std::string source;          ///< mission file
@@ -63,6 +71,7 @@ struct MissionSpec {
   int max_disparity = 96;
   std::string pose_source = "odometry";  ///< "odometry" (estimated) | "ground_truth" (debug only)
   SlamSettings slam;
+  RealtimeSettings realtime;
   PassCriteria pass;
 
   /// Throws kestrel::InputError naming the file, line and key.
@@ -74,6 +83,9 @@ struct StageTimes {
   double render_ms = 0, depth_ms = 0, odometry_ms = 0, mapping_ms = 0, planning_ms = 0, control_ms = 0;
   double slam_ms = 0;         ///< graph SLAM (keyframes only; 0 otherwise), after the VO on its thread
   double wait_ms = 0;         ///< real time: image stamp -> the pipeline took the frame
+  /// Image stamp -> this stage's output was ready (ms): the per-stage end-to-end latencies.
+  /// estimate_done_ms: VO and (on keyframes) SLAM, the pose the controller flies on.
+  double depth_done_ms = 0, odometry_done_ms = 0, estimate_done_ms = 0, mapping_done_ms = 0;
   /// Image stamp (start of the exposure = render) -> the path that used the frame was handed to
   /// the follower. Stereo depth runs in parallel with VO + SLAM, so this is less than the sum.
   double end_to_end_ms = 0;
@@ -85,21 +97,39 @@ struct SlamStats {
   int nodes = 0;
   int loops_accepted = 0;
   int loops_rejected = 0;      ///< hypotheses that reached verification and failed it
-  int map_rebuilds = 0;        ///< mapper re-integrations after a loop closure
+  int optimizations = 0;       ///< pose-graph optimisations (one per loop edge that passed PnP verification)
+  int map_rebuilds = 0;        ///< mapper re-integrations: only after an optimisation that kept its new loop
   double ate_vo_rmse_m = 0;    ///< VO alone (T_odom_base), per frame, as it would have been flown
   double ate_slam_rmse_m = 0;  ///< SLAM-corrected estimate per frame (causal: what was flown)
   double ate_keyframes_rmse_m = 0;  ///< optimised keyframe poses after the final optimisation
 };
 
+/// One pipeline stage in real time: frames it finished and the latency image stamp -> its output.
+struct StageRecord {
+  int frames = 0;
+  std::vector<double> latency_ms;
+  void add(double ms) {
+    ++frames;
+    latency_ms.push_back(ms);
+  }
+};
+
 struct RealtimeStats {
   bool enabled = false;
   double camera_rate_hz = 0;
+  int map_every_n_frames = 1;  ///< the mapper/planner rate setting used (RealtimeSettings)
   int frames_expected = 0;     ///< flight time x camera rate
   int frames_rendered = 0;     ///< fewer than expected when one render takes longer than the period
-  int frames_processed = 0;
-  int frames_dropped = 0;      ///< rendered but superseded before they reached the planner
-  bool kept_up = false;        ///< processed >= 95 % of the expected frames
+  int frames_processed = 0;    ///< frames that reached the planner (= MissionResult::steps)
+  int frames_dropped = 0;      ///< rendered but superseded before a stage that should have taken them
+  int camera_dropped = 0;      ///< superseded before stereo depth / VO took them
+  int map_offered = 0;         ///< frames handed to the mapper (keyframes, corrections, every n-th)
+  int map_dropped = 0;         ///< offered to the mapper but superseded by a newer one
+  /// Real time at the camera rate: the camera delivered >= 95 % of its frames, depth and VO took
+  /// >= 95 % of them, and the mapper/planner took >= 95 % of the frames offered to it.
+  bool kept_up = false;
   double stale_hover_s = 0;    ///< seconds hovered because the newest estimate was too old
+  StageRecord render, depth, odometry, slam, mapping, planning;
 };
 
 struct MissionResult {
