@@ -57,7 +57,7 @@ if(TARGET kestrel_stereo_odometry_component AND TARGET kestrel_stereo_sim)
   # stereo_odometry component in a real `kestrel launch` process; this process plays the camera
   # (frames rendered along experiment1's trajectory, lockstep) and checks /odom and /tf.
   kestrel_test(odometry_integration_test
-    SOURCES odometry_integration_test.cpp process_util.cpp
+    SOURCES odometry_integration_test.cpp camera_player.cpp process_util.cpp
     DEPS kestrel_rt kestrel_rt_convert kestrel_stereo_odometry kestrel_stereo_sim
     TIMEOUT 240)
   add_dependencies(odometry_integration_test kestrel)
@@ -93,7 +93,7 @@ if(TARGET kestrel_graph_slam_component AND TARGET kestrel_stereo_sim)
   # (frames rendered along four_trees' trajectory, lockstep on /slam/pose) and checks
   # /slam/pose, /tf (map -> odom), /slam/graph, timings and a corrupt frame.
   kestrel_test(slam_integration_test
-    SOURCES slam_integration_test.cpp process_util.cpp
+    SOURCES slam_integration_test.cpp camera_player.cpp process_util.cpp
     DEPS kestrel_rt kestrel_rt_convert kestrel_stereo_sim
     TIMEOUT 240)
   add_dependencies(slam_integration_test kestrel)

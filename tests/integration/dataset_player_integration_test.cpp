@@ -39,14 +39,6 @@ const std::string kEurocGt = kEuroc + "/groundtruth/V1_01_easy_vicon2gt_tum.txt"
 #define REQUIRE_EUROC()                                                                          \
   if (!fs::exists(kEuroc + "/mav0/cam0/data.csv")) GTEST_SKIP() << "EuRoC excerpt absent: " << kEuroc
 
-std::string tmpdir() {
-  std::string d = ::testing::TempDir() + "/kestrel-dsplay-it-" + std::to_string(getpid()) + "-" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
 std::vector<int64_t> csv_stamps(const std::string& path) {
   std::ifstream in(path);
   std::vector<int64_t> out;
@@ -95,7 +87,7 @@ struct Listener {
 
 TEST(DatasetPlayer, PlaysTheEurocExcerptCompletelyWithRawCalibrationAndGroundTruth) {
   REQUIRE_EUROC();
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("dsplay-it");
   Listener listener;
   Child player = spawn({kestrel_bin(), "dataset", "play", kEuroc, "--rate", "fast", "--qos", "keep_all",
                         "--wait-subscribers", "1", "--gt", kEurocGt},
@@ -188,7 +180,7 @@ TEST(DatasetPlayer, PlaysTheEurocExcerptCompletelyWithRawCalibrationAndGroundTru
 
 TEST(DatasetPlayer, LockstepReleasesTheNextFrameOnlyWhenTheAckCarriesTheLastStamp) {
   REQUIRE_EUROC();
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("dsplay-it");
   Listener listener;
   rt::Publisher<Odometry> ack(listener.context, "rt/test/ack", rt::Qos::state());
   Child player = spawn({kestrel_bin(), "dataset", "play", kEuroc, "--rate", "lockstep", "--ack-topic", "/test/ack",
@@ -267,7 +259,7 @@ void copy_subset(const std::string& dst, size_t frames) {
 
 TEST(DatasetPlayer, CorruptedFrameIsSkippedAndReportedOrStopsWithExitCode3) {
   REQUIRE_EUROC();
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("dsplay-it");
   const std::string data = dir + "/euroc10";
   copy_subset(data, 10);
   const std::vector<int64_t> stamps = csv_stamps(data + "/mav0/cam0/data.csv");

@@ -29,13 +29,6 @@ using Cloud = sensor_msgs_msg_dds__PointCloud2_;
 using Odometry = nav_msgs_msg_dds__Odometry_;
 using Stats = kestrel_msg_dds__ComponentStats_;
 
-std::string tmpdir() {
-  std::string d = ::testing::TempDir() + "/kestrel-map-it-" + std::to_string(getpid());
-  std::string out;
-  run({"/bin/mkdir", "-p", d}, &out);
-  return d;
-}
-
 int64_t stamp_of(int frame) { return 1'000'000'000LL + frame * 100'000'000LL; }
 
 // A wall 4 m ahead of the camera (optical frame: z forward), 2 m x 1 m, 5 cm grid.
@@ -168,7 +161,7 @@ void print_stats(MapperPeer& peer) {
 // late replica (snapshot + transient-local deltas). The snapshot period here is an hour, so only
 // the state-0 snapshot exists: every check below depends on the delta stream being exact.
 TEST(MapperComponent, ReplicaOverDdsEqualsSavedMapSurvivesBadInputAndAutosaves) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("map-it");
   const std::string autosave = dir + "/autosave.ot";
   write_file(dir + "/mapper.yaml",
              "processes:\n  - name: mapper\n    components:\n      - type: octomap_mapper\n        name: mapper\n"
@@ -278,7 +271,7 @@ TEST(MapperComponent, ReplicaOverDdsEqualsSavedMapSurvivesBadInputAndAutosaves) 
 // 320x240 frames (wall pixels at 4 m, top third sky rays), as stereo_depth would publish them: the
 // replica still equals the saved map; the printed timings are the numbers in docs/mapping.md.
 TEST(MapperComponent, QvgaFramesReplicaEqualsSavedMap) {
-  const std::string dir = tmpdir() + "/qvga";
+  const std::string dir = test_dir("map-it") + "/qvga";
   std::string out;
   run({"/bin/mkdir", "-p", dir}, &out);
   write_file(dir + "/mapper.yaml",
@@ -325,7 +318,7 @@ TEST(MapperComponent, QvgaFramesReplicaEqualsSavedMap) {
 }
 
 TEST(MapperComponent, MapSaveFailsCleanlyWithoutAMapper) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("map-it");
   std::string out;
   EXPECT_EQ(run({kestrel_bin(), "map", "save", dir + "/none.ot", "--timeout", "1"}, &out, 20), 1) << out;
   EXPECT_NE(out.find("no snapshot on 'rt/map/snapshot'"), std::string::npos) << out;
@@ -333,7 +326,7 @@ TEST(MapperComponent, MapSaveFailsCleanlyWithoutAMapper) {
 }
 
 TEST(MapperComponent, BadParametersFailTheLaunchNamingTheKey) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("map-it");
   const std::pair<const char*, const char*> cases[] = {
       {"T_base_camera: [1, 2, 3]", "T_base_camera: expected 9 (rotation) or 16"},
       {"T_base_camera: [1, 0, 0, 0, 1, 0, 0, 0, -1]", "T_base_camera: rotation part is not a proper rotation"},

@@ -12,13 +12,7 @@
 
 namespace kestrel::test {
 
-std::string mission_tmpdir(const std::string& tag) {
-  const std::string d = ::testing::TempDir() + "/kestrel-mission-" + tag + "-" + std::to_string(getpid()) + "-" +
-                        ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  std::filesystem::remove_all(d);
-  std::filesystem::create_directories(d);
-  return d;
-}
+std::string mission_tmpdir(const std::string& tag) { return test_dir("mission-" + tag); }
 
 std::string mission_launch_file(const std::string& shipped, const std::string& dir, const std::string& name,
                                 const std::string& out_dir,

@@ -23,6 +23,7 @@
 #include "kestrel/stereo_sim/renderer.h"
 #include "kestrel/stereo_sim/trajectory.h"
 #include "kestrel/stereo_sim/world.h"
+#include "camera_player.h"
 #include "process_util.h"
 
 namespace kestrel::test {
@@ -31,15 +32,6 @@ namespace {
 using Frame = kestrel_msg_dds__StereoFrame_;
 using Odometry = nav_msgs_msg_dds__Odometry_;
 using Tf = tf2_msgs_msg_dds__TFMessage_;
-using Stats = kestrel_msg_dds__ComponentStats_;
-
-std::string tmpdir() {
-  std::string d = ::testing::TempDir() + "/kestrel-vo-it-" + std::to_string(getpid()) + "-" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  std::string out;
-  run({"/bin/mkdir", "-p", d}, &out);
-  return d;
-}
 
 struct Peer {
   rt::Context context;
@@ -49,12 +41,10 @@ struct Peer {
   std::map<int64_t, double> odom_arrival_s;
   std::map<int64_t, rt::MessagePtr<Tf>> tf;
   size_t odom_count = 0;
-  std::string status;
-  std::map<std::string, double> median_ms;
   rt::Publisher<Frame> frames{context, "rt/stereo/frame", rt::Qos::state()};
+  StatsWatcher stats{context, &strand, "stereo_odometry"};
   std::unique_ptr<rt::Subscription<Odometry>> odom_sub;
   std::unique_ptr<rt::Subscription<Tf>> tf_sub;
-  std::unique_ptr<rt::Subscription<Stats>> stats_sub;
 
   Peer() {
     odom_sub = std::make_unique<rt::Subscription<Odometry>>(
@@ -70,17 +60,8 @@ struct Peer {
                                                       if (m->transforms._length == 1)
                                                         tf[rt::to_ns(m->transforms._buffer[0].header.stamp)] = m;
                                                     });
-    stats_sub = std::make_unique<rt::Subscription<Stats>>(
-        context, "rt/kestrel/stats", rt::Qos::state(), &strand, [this](const rt::MessagePtr<Stats>& m) {
-          if (rt::get_string(m->type) != "stereo_odometry") return;
-          std::lock_guard<std::mutex> lock(mutex);
-          status = rt::get_string(m->status);
-          for (uint32_t i = 0; i < m->timings._length; ++i)
-            median_ms[rt::get_string(m->timings._buffer[i].name)] = m->timings._buffer[i].median_ms;
-        });
   }
   ~Peer() {
-    stats_sub.reset();
     tf_sub.reset();
     odom_sub.reset();
     strand.stop();
@@ -89,25 +70,7 @@ struct Peer {
     std::lock_guard<std::mutex> lock(mutex);
     return odom.count(stamp) > 0;
   }
-  std::string current_status() {
-    std::lock_guard<std::mutex> lock(mutex);
-    return status;
-  }
 };
-
-std::shared_ptr<Frame> make_frame(const cv::Mat& left, const cv::Mat& right, const StereoCalibration& calib,
-                                  int64_t stamp_ns, uint64_t sequence) {
-  auto f = rt::make_message<Frame>();
-  const std::string frame_id = "camera_left_optical_frame";
-  rt::fill_header(f->header, stamp_ns, frame_id);
-  f->sequence_number = sequence;
-  f->rectified = true;
-  f->baseline = calib.baseline_m;
-  rt::fill_image(f->left, left, stamp_ns, frame_id);
-  rt::fill_image(f->right, right, stamp_ns, frame_id);
-  rt::fill_camera_infos(f->left_info, f->right_info, calib, stamp_ns, frame_id);
-  return f;
-}
 
 // Starts `kestrel launch` with one stereo_odometry component and waits until `peer` is
 // connected both ways: the frame reader matched, and our /odom reader matched the component's
@@ -117,59 +80,35 @@ void launch_vo(const std::string& dir, const std::string& parameters, Peer& peer
                                "        name: vo\n        parameters: {" + parameters + "}\n");
   *launcher = spawn({kestrel_bin(), "launch", dir + "/vo.yaml"}, dir + "/launch.log");
   ASSERT_TRUE(peer.frames.wait_for_remote_subscribers(1, 60)) << read_file(launcher->log_path);
-  ASSERT_TRUE(eventually([&] { return !peer.current_status().empty(); }, 30)) << read_file(launcher->log_path);
+  ASSERT_TRUE(eventually([&] { return !peer.stats.status().empty(); }, 30)) << read_file(launcher->log_path);
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
 }
 
 TEST(StereoOdometryComponent, TracksARenderedSequenceOverDdsAndSurvivesACorruptFrame) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("vo-it");
   constexpr int kFrames = 30;
-  constexpr double kRate = 10.0, kStart = 3.0;  // s into the trajectory: already moving
   const int64_t epoch_ns = 1'000'000'000'000LL;
-
-  // Render first, so the VO timings are not disturbed by the renderer.
-  const sim::World world = sim::World::load(sim::resolve_world_path("experiment1"));
-  const sim::ScriptedTrajectory trajectory(world.trajectory());
-  const StereoCalibration calib = sim::default_sim_calibration(320, 240);
-  sim::RenderOptions render_options;
-  render_options.threads = 1;
-  sim::StereoRenderer renderer(world, calib, render_options);
-  std::vector<sim::StereoFrame> rendered;
-  std::vector<Eigen::Isometry3d> truth;
-  for (int k = 0; k < kFrames; ++k) {
-    const double t = kStart + k / kRate;
-    truth.push_back(trajectory.pose(t));
-    rendered.push_back(renderer.render(truth.back(), t));
-  }
+  // 3 s into the trajectory: already moving.
+  const RenderedExcerpt excerpt = render_excerpt("experiment1", kFrames, /*start_s=*/3.0, /*rate_hz=*/10.0);
+  const std::vector<Eigen::Isometry3d>& truth = excerpt.truth;
 
   Peer peer;
   Child launcher;
   ASSERT_NO_FATAL_FAILURE(launch_vo(dir, "qos: state, odom_frame: odom, base_frame: base_link", peer, &launcher));
 
   std::vector<int64_t> stamps;
+  for (double t : excerpt.t) stamps.push_back(epoch_ns + static_cast<int64_t>(std::llround(t * 1e9)));
+  std::vector<double> published_s;
+  ASSERT_NO_FATAL_FAILURE(play_lockstep(
+      peer.frames, excerpt, stamps, kFrames / 2, [&](int64_t stamp) { return peer.has_odom(stamp); }, peer.stats,
+      launcher.log_path, &published_s));
   std::vector<double> latency_ms;
-  constexpr int kCorruptAfter = kFrames / 2;
-  for (int k = 0; k < kFrames; ++k) {
-    const int64_t stamp = epoch_ns + static_cast<int64_t>(std::llround((kStart + k / kRate) * 1e9));
-    if (k == kCorruptAfter) {
-      // Left image data shorter than step * height, between two good stamps.
-      auto bad = make_frame(rendered[k].left, rendered[k].right, calib, stamp - 50'000'000LL, 1000);
-      rt::resize_sequence(bad->left.data, bad->left.data._length / 2);
-      peer.frames.publish(bad);
-      ASSERT_TRUE(eventually([&] { return peer.current_status().find("dropped 1") != std::string::npos; }, 20))
-          << "the corrupt frame must be reported in the status; got '" << peer.current_status() << "'\n"
-          << read_file(launcher.log_path);
-    }
-    stamps.push_back(stamp);
-    const double t0 = static_cast<double>(rt::Clock::monotonic_ns()) * 1e-9;
-    peer.frames.publish(make_frame(rendered[k].left, rendered[k].right, calib, stamp, k));
-    ASSERT_TRUE(eventually([&] { return peer.has_odom(stamp); }, 30))
-        << "no /odom for frame " << k << "\n" << read_file(launcher.log_path);
+  {
     std::lock_guard<std::mutex> lock(peer.mutex);
-    latency_ms.push_back((peer.odom_arrival_s[stamp] - t0) * 1e3);
+    for (int k = 0; k < kFrames; ++k) latency_ms.push_back((peer.odom_arrival_s[stamps[k]] - published_s[k]) * 1e3);
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // one more stats period
-  const std::string status = peer.current_status();
+  const std::string status = peer.stats.status();
   kill(launcher.pid, SIGINT);
   EXPECT_EQ(wait_exit(launcher, 20), 0) << "the process survived the corrupt frame and stops cleanly\n"
                                         << read_file(launcher.log_path);
@@ -217,7 +156,7 @@ TEST(StereoOdometryComponent, TracksARenderedSequenceOverDdsAndSurvivesACorruptF
               100 * error / path_m);
   std::printf("frame -> /odom round trip: median %.1f ms, max %.1f ms; component medians:", latency_ms[kFrames / 2],
               latency_ms.back());
-  for (const auto& [stage, ms] : peer.median_ms) std::printf(" %s %.2f", stage.c_str(), ms);
+  for (const auto& [stage, ms] : peer.stats.median_ms()) std::printf(" %s %.2f", stage.c_str(), ms);
   std::printf(" ms\nstatus: %s\n", status.c_str());
   ASSERT_GT(path_m, 1.0) << "the excerpt must move";
   EXPECT_LT(error / path_m, 0.05) << "end point within 5 % of the distance travelled";
@@ -227,7 +166,7 @@ TEST(StereoOdometryComponent, TracksARenderedSequenceOverDdsAndSurvivesACorruptF
 // rebuilds the VO and the pose continues. The raw model here has no distortion and R = I, so the
 // rectified images equal the rendered ones and the motion inside the raw part must be right.
 TEST(StereoOdometryComponent, RectifiesRawFramesAndRebuildsOnACalibrationChange) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("vo-it");
   constexpr int kFrames = 12, kSwitch = 4;
   constexpr double kRate = 10.0, kStart = 6.0;
   const sim::World world = sim::World::load(sim::resolve_world_path("experiment1"));
@@ -255,14 +194,14 @@ TEST(StereoOdometryComponent, RectifiesRawFramesAndRebuildsOnACalibrationChange)
     const sim::StereoFrame r = renderer.render(truth.back(), t);
     const int64_t stamp = static_cast<int64_t>(std::llround(t * 1e9));
     stamps.push_back(stamp);
-    auto f = make_frame(r.left, r.right, k < kSwitch ? rectified : raw, stamp, k);
+    auto f = stereo_frame(r.left, r.right, k < kSwitch ? rectified : raw, stamp, k);
     f->rectified = k < kSwitch;
     peer.frames.publish(f);
     ASSERT_TRUE(eventually([&] { return peer.has_odom(stamp); }, 30))
         << "no /odom for frame " << k << "\n" << read_file(launcher.log_path);
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
-  const std::string status = peer.current_status();
+  const std::string status = peer.stats.status();
   kill(launcher.pid, SIGINT);
   EXPECT_EQ(wait_exit(launcher, 20), 0) << read_file(launcher.log_path);
   const std::string log = read_file(launcher.log_path);
@@ -270,22 +209,23 @@ TEST(StereoOdometryComponent, RectifiesRawFramesAndRebuildsOnACalibrationChange)
   EXPECT_NE(status.find("rebuilds 1"), std::string::npos) << status;
   EXPECT_NE(status.find("dropped 0"), std::string::npos) << status;
   peer.strand.drain();
+  const double rectify_ms = peer.stats.median_ms()["rectify"];
   std::lock_guard<std::mutex> lock(peer.mutex);
-  EXPECT_GT(peer.median_ms["rectify"], 0.0) << "raw frames were remapped";
+  EXPECT_GT(rectify_ms, 0.0) << "raw frames were remapped";
   const auto pose = [&](int k) { return rt::to_isometry(peer.odom[stamps[k]]->pose.pose, "odom"); };
   EXPECT_LT((pose(kSwitch).translation() - pose(kSwitch - 1).translation()).norm(), 1e-9)
       << "the rebuilt VO continues from the last pose";
   const Eigen::Vector3d expected = (truth[kSwitch].inverse() * truth.back()).translation();
   const Eigen::Vector3d got = (pose(kSwitch).inverse() * pose(kFrames - 1)).translation();
   std::printf("raw part: expected (%.3f %.3f %.3f), got (%.3f %.3f %.3f); rectify median %.2f ms; status %s\n",
-              expected.x(), expected.y(), expected.z(), got.x(), got.y(), got.z(), peer.median_ms["rectify"],
+              expected.x(), expected.y(), expected.z(), got.x(), got.y(), got.z(), rectify_ms,
               status.c_str());
   ASSERT_GT(expected.norm(), 0.3);
   EXPECT_LT((got - expected).norm() / expected.norm(), 0.05);
 }
 
 TEST(StereoOdometryComponent, BadParametersAreRejectedNamingTheKey) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("vo-it");
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"features: nope", "features"},
       {"T_base_camera: [1, 0, 0, 0, 1, 0, 0, 0, 2]", "T_base_camera"},

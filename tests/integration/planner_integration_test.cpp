@@ -31,13 +31,6 @@ constexpr double kRes = 0.2;
 constexpr double kRadius = 1.4;
 constexpr uint64_t kSession = 7;
 
-std::string tmpdir() {
-  std::string d = ::testing::TempDir() + "/kestrel-planner-it-" + std::to_string(getpid());
-  std::string out;
-  run({"/bin/mkdir", "-p", d}, &out);
-  return d;
-}
-
 // Occupied voxel centres of the synthetic world, kept for brute-force clearance checks.
 struct World {
   octomap::OcTree tree{kRes};
@@ -180,7 +173,7 @@ void expect_clearance(const World& w, const std::vector<Eigen::Vector3d>& path, 
 }
 
 TEST(PlannerComponent, PlansAroundAWallReplansOnDeltasAndReportsStaleAndBadInputs) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("planner-it");
   write_file(dir + "/planner.yaml",
              "processes:\n  - name: planner\n    components:\n      - type: dstar_planner\n"
              "        name: planner\n"

@@ -1,5 +1,7 @@
 #include "process_util.h"
 
+#include <gtest/gtest.h>
+
 #include <dirent.h>
 #include <fcntl.h>
 #include <signal.h>
@@ -8,6 +10,7 @@
 
 #include <chrono>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -110,6 +113,15 @@ std::vector<pid_t> find_processes(const std::vector<std::string>& needles) {
   }
   closedir(d);
   return out;
+}
+
+std::string test_dir(const std::string& tag) {
+  const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
+  const std::string dir = ::testing::TempDir() + "/kestrel-" + tag + "-" + std::to_string(getpid()) +
+                          (test ? std::string("-") + test->name() : std::string());
+  std::filesystem::remove_all(dir);  // a pid reused from an earlier run must not see its files
+  std::filesystem::create_directories(dir);
+  return dir;
 }
 
 }  // namespace kestrel::test

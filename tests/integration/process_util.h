@@ -27,6 +27,8 @@ int wait_exit(Child& child, double timeout_s);
 int run(const std::vector<std::string>& argv, std::string* output, double timeout_s = 60);
 std::string read_file(const std::string& path);
 void write_file(const std::string& path, const std::string& text);
+/// A fresh (emptied) directory under the gtest temp dir, unique per process and test: kestrel-<tag>-<pid>-<test>.
+std::string test_dir(const std::string& tag);
 /// Waits until `pred()` holds.
 bool eventually(const std::function<bool()>& pred, double timeout_s);
 /// PIDs whose command line contains every needle.

@@ -29,14 +29,6 @@ namespace {
 
 constexpr int kCount = 200;
 
-std::string tmpdir() {
-  std::string d = ::testing::TempDir() + "/kestrel-rec-" + std::to_string(getpid()) + "-" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  std::string out;
-  run({"/bin/mkdir", "-p", d}, &out);
-  return d;
-}
-
 std::string source_yaml(int count) {
   return "processes:\n  - name: camera\n    components:\n      - type: demo_source\n        name: source\n"
          "        parameters: {rate_hz: 200, count: " +
@@ -79,7 +71,7 @@ std::vector<uint64_t> one_to(uint64_t n) {
 }
 
 TEST(RecordPlay, RecordsALateTopicPlaysItBackInOrderAndPlaysTheIntactPartOfATruncatedCopy) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("rec");
   const std::string bag = dir + "/flight.mcap";
   // 1. Record; the publisher starts after the recorder.
   Child recorder = spawn({kestrel_bin(), "record", "-o", bag, "/demo/numbers", "--chunk-size", "1024"},

@@ -13,14 +13,6 @@
 namespace kestrel::test {
 namespace {
 
-std::string tmpdir() {
-  std::string d = ::testing::TempDir() + "/kestrel-it-" + std::to_string(getpid()) + "-" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  std::string out;
-  run({"/bin/mkdir", "-p", d}, &out);
-  return d;
-}
-
 std::string expected_values(int count, int factor) {
   std::ostringstream os;
   for (int i = 1; i <= count; ++i) os << i * factor << '\n';
@@ -44,7 +36,7 @@ std::string pipeline_yaml(bool split, int count, const std::string& out_file, co
 }
 
 TEST(Composition, OneProcessAndSplitProcessesDeliverTheSameMessagesInOrder) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("it");
   for (bool split : {false, true}) {
     const std::string out = dir + (split ? "/split.txt" : "/one.txt");
     const std::string launch = dir + (split ? "/split.yaml" : "/one.yaml");
@@ -57,7 +49,7 @@ TEST(Composition, OneProcessAndSplitProcessesDeliverTheSameMessagesInOrder) {
 }
 
 TEST(Composition, PlainCSubscriberBuiltFromIdlOnlyReceivesKestrelTopics) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("it");
   write_file(dir + "/l.yaml", pipeline_yaml(true, 0, dir + "/unused.txt"));
   Child launcher = spawn({kestrel_bin(), "launch", dir + "/l.yaml"}, dir + "/launch.log");
   std::string out;
@@ -75,7 +67,7 @@ TEST(Composition, PlainCSubscriberBuiltFromIdlOnlyReceivesKestrelTopics) {
 }
 
 TEST(Supervisor, RestartsAKilledChildAndStopsEverythingOnSigint) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("it");
   write_file(dir + "/l.yaml", pipeline_yaml(true, 0, dir + "/unused.txt", "on-failure"));
   Child launcher = spawn({kestrel_bin(), "launch", dir + "/l.yaml"}, dir + "/launch.log");
   const std::vector<std::string> needle = {dir + "/l.yaml", "--process", "compute"};
@@ -101,7 +93,7 @@ TEST(Supervisor, RestartsAKilledChildAndStopsEverythingOnSigint) {
 }
 
 TEST(Supervisor, NonZeroExitWhenAChildFailsBeyondItsPolicy) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("it");
   write_file(dir + "/l.yaml", pipeline_yaml(true, 0, dir + "/unused.txt", "never"));
   Child launcher = spawn({kestrel_bin(), "launch", dir + "/l.yaml"}, dir + "/launch.log");
   const std::vector<std::string> needle = {dir + "/l.yaml", "--process", "compute"};
@@ -119,7 +111,7 @@ struct BadConfig {
 class MalformedConfig : public ::testing::TestWithParam<BadConfig> {};
 
 TEST_P(MalformedConfig, ExitsNonZeroNamingFileLineAndKey) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("it");
   const std::string path = dir + "/" + GetParam().name + ".yaml";
   write_file(path, GetParam().yaml);
   std::string out;
@@ -154,7 +146,7 @@ INSTANTIATE_TEST_SUITE_P(
     [](const ::testing::TestParamInfo<BadConfig>& info) { return info.param.name; });
 
 TEST(TopicCli, ListEchoAndHzSeeARunningPipeline) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("it");
   write_file(dir + "/l.yaml", pipeline_yaml(true, 0, dir + "/unused.txt"));
   Child launcher = spawn({kestrel_bin(), "launch", dir + "/l.yaml"}, dir + "/launch.log");
   std::string list;
@@ -183,7 +175,7 @@ TEST(TopicCli, ListEchoAndHzSeeARunningPipeline) {
 }
 
 TEST(TypeSafety, APeerWithTheWrongTypeIsReportedLoudly) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("it");
   write_file(dir + "/good.yaml", pipeline_yaml(false, 0, dir + "/unused.txt"));
   write_file(dir + "/rogue.yaml",
              "processes:\n  - name: rogue\n    components:\n      - type: demo_pose_source\n"

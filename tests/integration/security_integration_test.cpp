@@ -15,21 +15,13 @@ namespace {
 
 bool have_openssl() { return std::system("openssl version >/dev/null 2>&1") == 0; }
 
-std::string tmpdir() {
-  const std::string d = ::testing::TempDir() + "/kestrel-security-it-" + std::to_string(getpid());
-  std::string out;
-  run({"/bin/rm", "-rf", d}, &out);
-  run({"/bin/mkdir", "-p", d}, &out);
-  return d;
-}
-
 bool contains(const std::string& s, const std::string& needle) { return s.find(needle) != std::string::npos; }
 
 class SecureDomain : public ::testing::Test {
  protected:
   void SetUp() override {
     if (!have_openssl()) GTEST_SKIP() << "the openssl command is not installed";
-    dir_ = tmpdir();
+    dir_ = test_dir("security-it");
     std::string out;
     ASSERT_EQ(run({kestrel_bin(), "security", "init", dir_ + "/keys", "--base", "config/cyclonedds/loopback.xml"},
                   &out, 60),

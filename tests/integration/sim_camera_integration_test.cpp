@@ -30,14 +30,6 @@ namespace {
 using Frame = kestrel_msg_dds__StereoFrame_;
 using Odometry = nav_msgs_msg_dds__Odometry_;
 
-std::string tmpdir() {
-  std::string d = ::testing::TempDir() + "/kestrel-sim-it-" + std::to_string(getpid()) + "-" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  std::string out;
-  run({"/bin/mkdir", "-p", d}, &out);
-  return d;
-}
-
 std::string camera_yaml(const std::string& parameters) {
   return "processes:\n  - name: camera\n    components:\n      - type: sim_camera\n        name: cam\n"
          "        parameters: {" + parameters + "}\n";
@@ -83,7 +75,7 @@ std::vector<uint8_t> bytes(const sensor_msgs_msg_dds__Image_& image) {
 }
 
 TEST(SimCamera, StreamsConsistentFramesThatMatchALocalRender) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("sim-it");
   // 160x120, 10 Hz, 2 s of experiment1's trajectory = 21 frames; reliable so none is lost.
   write_file(dir + "/cam.yaml",
              camera_yaml("world: experiment1, width: 160, height: 120, rate_hz: 10, duration_s: 2.0, "
@@ -179,7 +171,7 @@ TEST(SimCamera, StreamsConsistentFramesThatMatchALocalRender) {
 }
 
 TEST(SimCamera, LockstepWaitsForTheAckOfTheLastStamp) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("sim-it");
   write_file(dir + "/cam.yaml",
              camera_yaml("world: experiment1, width: 160, height: 120, rate_hz: 10, qos: state, lockstep: true, "
                          "ack_topic: /test/ack, ack_type: odometry, ack_timeout_s: 60, exit_at_end: false"));
@@ -226,7 +218,7 @@ TEST(SimCamera, LockstepWaitsForTheAckOfTheLastStamp) {
 }
 
 TEST(SimCamera, LockstepTimeoutKeepsTheStreamGoing) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("sim-it");
   write_file(dir + "/cam.yaml",
              camera_yaml("world: iron_tank, width: 96, height: 72, rate_hz: 10, qos: state, lockstep: true, "
                          "ack_topic: /planner/status, ack_timeout_s: 0.3, exit_at_end: false"));
@@ -239,7 +231,7 @@ TEST(SimCamera, LockstepTimeoutKeepsTheStreamGoing) {
 }
 
 TEST(SimCamera, VehicleModeRendersAtTheReceivedPoseWithDepth) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("sim-it");
   write_file(dir + "/cam.yaml",
              camera_yaml("world: experiment1, mode: vehicle, width: 120, height: 90, rate_hz: 10, qos: state, "
                          "publish_depth: true, exit_at_end: false"));
@@ -301,7 +293,7 @@ struct BadParameter {
 class SimCameraBadParameter : public ::testing::TestWithParam<BadParameter> {};
 
 TEST_P(SimCameraBadParameter, ExitsWithInputErrorNamingTheKey) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("sim-it");
   const std::string path = dir + "/" + GetParam().name + ".yaml";
   write_file(path, camera_yaml(GetParam().parameters));
   std::string out;

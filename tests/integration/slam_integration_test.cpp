@@ -26,6 +26,7 @@
 #include "kestrel/stereo_sim/renderer.h"
 #include "kestrel/stereo_sim/trajectory.h"
 #include "kestrel/stereo_sim/world.h"
+#include "camera_player.h"
 #include "process_util.h"
 
 namespace kestrel::test {
@@ -35,15 +36,6 @@ using Frame = kestrel_msg_dds__StereoFrame_;
 using PoseStamped = geometry_msgs_msg_dds__PoseStamped_;
 using Tf = tf2_msgs_msg_dds__TFMessage_;
 using Graph = kestrel_msg_dds__Graph_;
-using Stats = kestrel_msg_dds__ComponentStats_;
-
-std::string tmpdir() {
-  std::string d = ::testing::TempDir() + "/kestrel-slam-it-" + std::to_string(getpid()) + "-" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  std::string out;
-  run({"/bin/mkdir", "-p", d}, &out);
-  return d;
-}
 
 // Transient-local like the writer, but a deeper reader queue so no intermediate graph is lost.
 rt::Qos graph_qos() {
@@ -61,13 +53,11 @@ struct Peer {
   std::string pose_frame, tf_parent, tf_child;
   std::vector<size_t> graph_nodes;
   rt::MessagePtr<Graph> last_graph;
-  std::string status;
-  std::map<std::string, double> median_ms;
   rt::Publisher<Frame> frames{context, "rt/stereo/frame", rt::Qos::state()};
+  StatsWatcher stats{context, &strand, "graph_slam"};
   std::unique_ptr<rt::Subscription<PoseStamped>> pose_sub;
   std::unique_ptr<rt::Subscription<Tf>> tf_sub;
   std::unique_ptr<rt::Subscription<Graph>> graph_sub;
-  std::unique_ptr<rt::Subscription<Stats>> stats_sub;
 
   Peer() {
     pose_sub = std::make_unique<rt::Subscription<PoseStamped>>(
@@ -91,17 +81,8 @@ struct Peer {
           graph_nodes.push_back(m->nodes._length);
           last_graph = m;
         });
-    stats_sub = std::make_unique<rt::Subscription<Stats>>(
-        context, "rt/kestrel/stats", rt::Qos::state(), &strand, [this](const rt::MessagePtr<Stats>& m) {
-          if (rt::get_string(m->type) != "graph_slam") return;
-          std::lock_guard<std::mutex> lock(mutex);
-          status = rt::get_string(m->status);
-          for (uint32_t i = 0; i < m->timings._length; ++i)
-            median_ms[rt::get_string(m->timings._buffer[i].name)] = m->timings._buffer[i].median_ms;
-        });
   }
   ~Peer() {
-    stats_sub.reset();
     graph_sub.reset();
     tf_sub.reset();
     pose_sub.reset();
@@ -111,45 +92,15 @@ struct Peer {
     std::lock_guard<std::mutex> lock(mutex);
     return pose.count(stamp) > 0;
   }
-  std::string current_status() {
-    std::lock_guard<std::mutex> lock(mutex);
-    return status;
-  }
 };
 
-std::shared_ptr<Frame> make_frame(const cv::Mat& left, const cv::Mat& right, const StereoCalibration& calib,
-                                  int64_t stamp_ns, uint64_t sequence) {
-  auto f = rt::make_message<Frame>();
-  const std::string frame_id = "camera_left_optical_frame";
-  rt::fill_header(f->header, stamp_ns, frame_id);
-  f->sequence_number = sequence;
-  f->rectified = true;
-  f->baseline = calib.baseline_m;
-  rt::fill_image(f->left, left, stamp_ns, frame_id);
-  rt::fill_image(f->right, right, stamp_ns, frame_id);
-  rt::fill_camera_infos(f->left_info, f->right_info, calib, stamp_ns, frame_id);
-  return f;
-}
-
 TEST(GraphSlamComponent, TracksARenderedSequenceOverDdsAndSurvivesACorruptFrame) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("slam-it");
   constexpr int kFrames = 30;
-  constexpr double kRate = 5.0, kStart = 2.0;  // s into the trajectory: already moving
   const int64_t epoch_ns = 1'000'000'000'000LL;
-
-  const sim::World world = sim::World::load(sim::resolve_world_path("four_trees"));
-  const sim::ScriptedTrajectory trajectory(world.trajectory());
-  const StereoCalibration calib = sim::default_sim_calibration(320, 240);
-  sim::RenderOptions render_options;
-  render_options.threads = 1;
-  sim::StereoRenderer renderer(world, calib, render_options);
-  std::vector<sim::StereoFrame> rendered;
-  std::vector<Eigen::Isometry3d> truth;
-  for (int k = 0; k < kFrames; ++k) {
-    const double t = kStart + k / kRate;
-    truth.push_back(trajectory.pose(t));
-    rendered.push_back(renderer.render(truth.back(), t));
-  }
+  // 2 s into the trajectory: already moving.
+  const RenderedExcerpt excerpt = render_excerpt("four_trees", kFrames, /*start_s=*/2.0, /*rate_hz=*/5.0);
+  const std::vector<Eigen::Isometry3d>& truth = excerpt.truth;
 
   const std::string map_path = dir + "/map.kslam";
   write_file(dir + "/slam.yaml",
@@ -159,28 +110,16 @@ TEST(GraphSlamComponent, TracksARenderedSequenceOverDdsAndSurvivesACorruptFrame)
   Peer peer;
   Child launcher = spawn({kestrel_bin(), "launch", dir + "/slam.yaml"}, dir + "/launch.log");
   ASSERT_TRUE(peer.frames.wait_for_remote_subscribers(1, 60)) << read_file(launcher.log_path);
-  ASSERT_TRUE(eventually([&] { return !peer.current_status().empty(); }, 30)) << read_file(launcher.log_path);
+  ASSERT_TRUE(eventually([&] { return !peer.stats.status().empty(); }, 30)) << read_file(launcher.log_path);
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // our readers match the volatile writers
 
   std::vector<int64_t> stamps;
-  constexpr int kCorruptAfter = kFrames / 2;
-  for (int k = 0; k < kFrames; ++k) {
-    const int64_t stamp = epoch_ns + static_cast<int64_t>(std::llround((kStart + k / kRate) * 1e9));
-    if (k == kCorruptAfter) {
-      auto bad = make_frame(rendered[k].left, rendered[k].right, calib, stamp - 50'000'000LL, 1000);
-      rt::resize_sequence(bad->left.data, bad->left.data._length / 2);  // data shorter than step * height
-      peer.frames.publish(bad);
-      ASSERT_TRUE(eventually([&] { return peer.current_status().find("dropped 1") != std::string::npos; }, 20))
-          << "the corrupt frame must be reported; got '" << peer.current_status() << "'\n"
-          << read_file(launcher.log_path);
-    }
-    stamps.push_back(stamp);
-    peer.frames.publish(make_frame(rendered[k].left, rendered[k].right, calib, stamp, k));
-    ASSERT_TRUE(eventually([&] { return peer.has_pose(stamp); }, 30))
-        << "no /slam/pose for frame " << k << "\n" << read_file(launcher.log_path);
-  }
+  for (double t : excerpt.t) stamps.push_back(epoch_ns + static_cast<int64_t>(std::llround(t * 1e9)));
+  ASSERT_NO_FATAL_FAILURE(play_lockstep(
+      peer.frames, excerpt, stamps, kFrames / 2, [&](int64_t stamp) { return peer.has_pose(stamp); }, peer.stats,
+      launcher.log_path));
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // one more stats period
-  const std::string status = peer.current_status();
+  const std::string status = peer.stats.status();
   size_t final_nodes = 0;
   {
     std::lock_guard<std::mutex> lock(peer.mutex);
@@ -233,14 +172,15 @@ TEST(GraphSlamComponent, TracksARenderedSequenceOverDdsAndSurvivesACorruptFrame)
     EXPECT_EQ(g.nodes._buffer[i].id, static_cast<int64_t>(i));
     EXPECT_TRUE(rt::to_isometry(g.nodes._buffer[i].pose, "graph").matrix().allFinite());
   }
+  const std::map<std::string, double> median_ms = peer.stats.median_ms();
   for (const char* stage : {"keypoint_detection", "descriptor_extraction", "signature_creation", "loop_closure",
                             "optimization", "slam_total", "vo", "total"})
-    EXPECT_EQ(peer.median_ms.count(stage), 1u) << stage;
+    EXPECT_EQ(median_ms.count(stage), 1u) << stage;
   std::printf("SLAM over DDS: %d frames, path %.3f m, max position error %.3f m (%.2f %%), graph %u nodes, "
               "%u edges, loops %u / rejected %u\nmedians:",
               kFrames, path_m, max_error, 100 * max_error / path_m, g.nodes._length, g.edges._length,
               g.loops_accepted, g.loops_rejected);
-  for (const auto& [stage, ms] : peer.median_ms) std::printf(" %s %.2f", stage.c_str(), ms);
+  for (const auto& [stage, ms] : median_ms) std::printf(" %s %.2f", stage.c_str(), ms);
   std::printf(" ms\nstatus: %s\n", status.c_str());
   EXPECT_GE(g.nodes._length, 3u) << "the excerpt produces several keyframes";
   ASSERT_GT(path_m, 2.0);
@@ -251,12 +191,11 @@ TEST(GraphSlamComponent, TracksARenderedSequenceOverDdsAndSurvivesACorruptFrame)
   // Second run on the map the killed process left: it starts mid-excerpt, more than 1 m from the
   // map origin, with its own odom frame at identity. Nothing on /slam/pose until a loop to the
   // loaded nodes relocalises the new session, then poses in the old map frame.
-  {
-    std::lock_guard<std::mutex> lock(peer.mutex);
-    peer.status.clear();  // the killed process's DDS entities may linger until their lease ends:
-  }                       // wait for the new process's own status instead of a matched reader
+  // The killed process's DDS entities may linger until their lease ends: wait for the new
+  // process's own status instead of a matched reader.
+  peer.stats.clear_status();
   Child second = spawn({kestrel_bin(), "launch", dir + "/slam.yaml"}, dir + "/launch2.log");
-  ASSERT_TRUE(eventually([&] { return !peer.current_status().empty(); }, 60)) << read_file(second.log_path);
+  ASSERT_TRUE(eventually([&] { return !peer.stats.status().empty(); }, 60)) << read_file(second.log_path);
   ASSERT_TRUE(peer.frames.wait_for_remote_subscribers(1, 60)) << read_file(second.log_path);
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   const int64_t offset_ns = 100'000'000'000LL;
@@ -264,7 +203,8 @@ TEST(GraphSlamComponent, TracksARenderedSequenceOverDdsAndSurvivesACorruptFrame)
   ASSERT_GT((truth[kRestart].translation() - truth.front().translation()).norm(), 1.0) << "not a non-origin start";
   int relocalised_at = -1;
   for (int k = kRestart; k < kFrames && relocalised_at < 0; ++k) {
-    peer.frames.publish(make_frame(rendered[k].left, rendered[k].right, calib, stamps[k] + offset_ns, k));
+    const sim::StereoFrame& pair = excerpt.frames[k];
+    peer.frames.publish(stereo_frame(pair.left, pair.right, excerpt.calib, stamps[k] + offset_ns, k));
     if (eventually([&] { return peer.has_pose(stamps[k] + offset_ns); }, 0.5)) relocalised_at = k;
   }
   kill(second.pid, SIGINT);
@@ -281,7 +221,7 @@ TEST(GraphSlamComponent, TracksARenderedSequenceOverDdsAndSurvivesACorruptFrame)
 }
 
 TEST(GraphSlamComponent, BadParametersAreRejectedNamingTheKey) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("slam-it");
   const std::vector<std::pair<std::string, std::string>> cases = {{"loop_threshold: 2", "loop_threshold"},
                                                                   {"save_map: true", "save_map"},
                                                                   {"qos: map", "qos"},

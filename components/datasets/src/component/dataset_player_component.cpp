@@ -262,13 +262,7 @@ void DatasetPlayerComponent::run() {
 void DatasetPlayerComponent::publish(const StereoSample& sample, int64_t seq, int64_t t_ns) {
   const StereoCalibration& calib = source_->calibration();
   auto frame = rt::make_message<Frame>();
-  rt::fill_header(frame->header, t_ns, kCameraFrame);
-  frame->sequence_number = static_cast<uint64_t>(seq);
-  frame->rectified = calib.rectified;
-  frame->baseline = calib.baseline_m;
-  rt::fill_image(frame->left, sample.left, t_ns, kCameraFrame);
-  rt::fill_image(frame->right, sample.right, t_ns, kCameraFrame);
-  rt::fill_camera_infos(frame->left_info, frame->right_info, calib, t_ns, kCameraFrame);
+  rt::fill_stereo_frame(*frame, sample.left, sample.right, calib, t_ns, static_cast<uint64_t>(seq), kCameraFrame);
 
   std::shared_ptr<Odometry> truth;
   Eigen::Isometry3d T_world_body;

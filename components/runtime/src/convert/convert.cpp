@@ -94,6 +94,18 @@ void fill_camera_infos(sensor_msgs_msg_dds__CameraInfo_& left, sensor_msgs_msg_d
   fill_info(right, c, c.right, stamp_ns, frame_id);
 }
 
+void fill_stereo_frame(kestrel_msg_dds__StereoFrame_& frame, const cv::Mat& left, const cv::Mat& right,
+                       const StereoCalibration& calibration, int64_t stamp_ns, uint64_t sequence,
+                       const std::string& frame_id) {
+  fill_header(frame.header, stamp_ns, frame_id);
+  frame.sequence_number = sequence;
+  frame.rectified = calibration.rectified;
+  frame.baseline = calibration.baseline_m;
+  fill_image(frame.left, left, stamp_ns, frame_id);
+  fill_image(frame.right, right, stamp_ns, frame_id);
+  fill_camera_infos(frame.left_info, frame.right_info, calibration, stamp_ns, frame_id);
+}
+
 StereoCalibration calibration_from_frame(const kestrel_msg_dds__StereoFrame_& frame, const std::string& source) {
   const auto& l = frame.left_info;
   const auto& r = frame.right_info;

@@ -242,13 +242,7 @@ class SimCameraComponent : public rt::Component {
     rt::ScopedTimer timer(node_->timing("publish"));
     const StereoCalibration& calib = renderer_->calibration();
     auto frame = rt::make_message<Frame>();
-    rt::fill_header(frame->header, stamp_ns, kCameraFrame);
-    frame->sequence_number = k;
-    frame->rectified = true;
-    frame->baseline = calib.baseline_m;
-    rt::fill_image(frame->left, rendered.left, stamp_ns, kCameraFrame);
-    rt::fill_image(frame->right, rendered.right, stamp_ns, kCameraFrame);
-    rt::fill_camera_infos(frame->left_info, frame->right_info, calib, stamp_ns, kCameraFrame);
+    rt::fill_stereo_frame(*frame, rendered.left, rendered.right, calib, stamp_ns, k, kCameraFrame);
 
     auto truth = rt::make_message<Odometry>();
     rt::fill_header(truth->header, stamp_ns, "map");

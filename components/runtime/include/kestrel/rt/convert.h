@@ -28,6 +28,11 @@ void fill_image(sensor_msgs_msg_dds__Image_& image, const cv::Mat& mat, int64_t 
 // --- calibration ------------------------------------------------------------------------
 void fill_camera_infos(sensor_msgs_msg_dds__CameraInfo_& left, sensor_msgs_msg_dds__CameraInfo_& right,
                        const StereoCalibration& calibration, int64_t stamp_ns, const std::string& frame_id);
+/// Fills every field of a stereo pair message: header and both images stamped `stamp_ns` in
+/// `frame_id` (the left optical frame), rectified flag, baseline (m) and both camera infos.
+void fill_stereo_frame(kestrel_msg_dds__StereoFrame_& frame, const cv::Mat& left, const cv::Mat& right,
+                       const StereoCalibration& calibration, int64_t stamp_ns, uint64_t sequence,
+                       const std::string& frame_id);
 /// Every StereoFrame field a consumer's rectifier / calibration depends on (rectified flag,
 /// baseline, both cameras' size, K, R, P, D): compare two signatures to detect a calibration change.
 std::vector<double> camera_signature(const kestrel_msg_dds__StereoFrame_& frame);
