@@ -38,4 +38,6 @@ if(EXISTS ${CMAKE_SOURCE_DIR}/components/stereo_sim/CMakeLists.txt AND
   kestrel_plugin(kestrel_octomap_mapper_sim_cli SOURCES src/cli/map_eval_command.cpp
                  DEPS kestrel_octomap_mapper_sim nlohmann_json::nlohmann_json)
   kestrel_test(octomap_mapper_sim_test SOURCES test/sim_map_evaluation_test.cpp DEPS kestrel_octomap_mapper_sim)
+  kestrel_test(octomap_mapper_sim_long_test SOURCES test/sim_map_evaluation_long_test.cpp
+               DEPS kestrel_octomap_mapper_sim TIMEOUT 1800 LABELS long)
 endif()
