@@ -1,13 +1,13 @@
-# Real-time soak of the live pipeline (issue 11 item 4). Ten minutes by default
+# Real-time soak of the mission with the vehicle flying (issue 11 item 4). Ten minutes by default
 # ($KESTREL_SOAK_MINUTES, max 20), so `long` and `soak`: run it with tools/soak.sh [minutes].
 if(NOT (TARGET kestrel_stereo_sim_component AND TARGET kestrel_stereo_depth_component AND
         TARGET kestrel_stereo_odometry_component AND TARGET kestrel_octomap_mapper_component AND
-        TARGET kestrel_dstar_planner_component))
+        TARGET kestrel_dstar_planner_component AND TARGET kestrel_mission_component))
   return()
 endif()
 kestrel_test(soak_test
   SOURCES soak_test.cpp ${CMAKE_SOURCE_DIR}/tests/integration/process_util.cpp
-  DEPS kestrel_rt kestrel_rt_convert nlohmann_json::nlohmann_json
+  DEPS kestrel_rt kestrel_rt_convert kestrel_stereo_sim nlohmann_json::nlohmann_json
   TIMEOUT 1500
   LABELS long soak)
 target_include_directories(soak_test PRIVATE ${CMAKE_SOURCE_DIR}/tests/integration)

@@ -1,15 +1,19 @@
-// Real-time soak (issue 11 item 4): tests/soak/launch/soak_pipeline.yaml (sim_camera at 20 Hz on
-// the wall clock flying a closed loop, stereo_depth, stereo_odometry, octomap_mapper, dstar_planner,
-// one process each) runs for $KESTREL_SOAK_MINUTES (default 10) while this process watches it as
-// an ordinary DDS subscriber and through /proc:
+// Real-time soak (issue 11 item 4): tests/soak/launch/soak_pipeline.yaml, thesis experiment 1 with
+// the vehicle flying (sim_camera at 20 Hz on the wall clock rendering at vehicle_sim's pose,
+// stereo_depth, stereo_odometry, octomap_mapper, dstar_planner, vehicle_sim following the
+// planner's path; one process each), runs for $KESTREL_SOAK_MINUTES (default 10) while this process
+// watches it as an ordinary DDS subscriber and through /proc:
 //   - RSS of every process every few seconds: growth after the warm-up must stay below 5 %;
 //   - reliable topics lose nothing: /map/delta sequence numbers without gaps, /planner/status
 //     replan counter without jumps, one /planner/path per status;
-//   - latency stays stable: per-minute medians of image stamp -> /odom, -> /map/delta and
+//   - latency stays stable: per-minute median and p95 of image stamp -> /odom, -> /map/delta and
 //     -> /planner/status arrival (all arrivals timed here, one clock), last minute vs the first
 //     minute after warm-up;
-//   - frames published vs processed per minute (best-effort frames may be dropped by design, but
-//     every stage must keep processing every minute), the components' own stage timings;
+//   - the camera rate actually achieved, frames published vs processed per minute (best-effort
+//     frames may be dropped by design, but every stage must keep processing every minute), the
+//     components' own stage timings;
+//   - the vehicle keeps flying: distance flown, goals reached and hover share (zero /cmd_vel) per
+//     minute, clearance of the true pose to the world's surfaces (no collision), VO drift;
 //   - no process restarts or exits.
 // Samples go to $KESTREL_BINARY_DIR/soak/ (rss.csv, stats.csv, minutes.csv, summary.json); a
 // summary table is printed. Any breach fails the test.
@@ -31,11 +35,13 @@
 #include <unordered_map>
 
 #include "kestrel/common/error.h"
+#include "kestrel/common/parameters.h"
 #include "kestrel/rt/clock.h"
 #include "kestrel/rt/context.h"
 #include "kestrel/rt/convert.h"
 #include "kestrel/rt/publisher.h"
 #include "kestrel/rt/subscription.h"
+#include "kestrel/stereo_sim/world.h"
 #include "process_util.h"
 
 namespace kestrel::test {
@@ -46,16 +52,21 @@ using DeltaMsg = kestrel_msg_dds__OctreeDelta_;
 using StatusMsg = kestrel_msg_dds__PlannerStatus_;
 using PathMsg = nav_msgs_msg_dds__Path_;
 using StatsMsg = kestrel_msg_dds__ComponentStats_;
-using GoalMsg = geometry_msgs_msg_dds__PoseStamped_;
+using PoseMsg = geometry_msgs_msg_dds__PoseStamped_;
+using TwistMsg = geometry_msgs_msg_dds__TwistStamped_;
 
 constexpr double kMaxRssGrowth = 0.05;        // fraction, after warm-up
 constexpr double kLatencyGrowthFactor = 2.0;  // last-minute median <= factor * first + slack
 constexpr double kLatencySlackMs = 50.0;      // absorbs the shared machine's scheduling noise
 constexpr double kRssPeriodS = 2.0;
-constexpr double kGoalPeriodS = 30.0;
+// The vehicle cruises at 1 m/s; less than this per minute means it hovered most of the minute
+// (watchdog) or stopped (out of legs, mission ended).
+constexpr double kMinFlownPerMinuteM = 10.0;
 
 const char* const kLaunch = "tests/soak/launch/soak_pipeline.yaml";
-const std::vector<std::string> kProcesses = {"camera", "depth", "vo", "mapper", "planner"};
+const char* const kMission = "tests/soak/launch/soak_mission.yaml";
+const char* const kWorld = "experiment1";  // as sim_camera's `world` in kLaunch
+const std::vector<std::string> kProcesses = {"camera", "depth", "vo", "mapper", "planner", "vehicle"};
 // The stage of each component whose per-minute median is reported (all stages go to stats.csv).
 const std::map<std::string, std::string> kMainStage = {{"sim_camera", "render"},
                                                        {"stereo_depth", "total"},
@@ -67,12 +78,14 @@ double mono_s() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-double median(std::vector<double> v) {
+// q-quantile (nearest rank) of v; NaN when empty.
+double quantile(std::vector<double> v, double q) {
   if (v.empty()) return NAN;
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  return v[mid];
+  const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())));
+  std::nth_element(v.begin(), v.begin() + k, v.end());
+  return v[k];
 }
+double median(std::vector<double> v) { return quantile(std::move(v), 0.5); }
 
 // Positive number from the environment, or `fallback` when unset; anything else is an InputError.
 double env_seconds_or_minutes(const char* name, double fallback, double max_value) {
@@ -99,6 +112,12 @@ struct Arrival {
   double latency_ms;  // image stamp's ground-truth arrival -> this arrival; NaN when unmatched
 };
 
+// A sample of a position in the map frame (m) at arrival time t (mono_s()).
+struct Position {
+  double t;
+  Eigen::Vector3d p_map;
+};
+
 struct StatsSample {
   double t;
   std::string component;
@@ -117,7 +136,7 @@ class Watch {
         context_, "rt/sim/ground_truth", rt::Qos::state(), &strand_, [this](const rt::MessagePtr<OdomMsg>& m) {
           std::lock_guard<std::mutex> lock(mutex_);
           const double t = mono_s();
-          frame_arrival_[rt::to_ns(m->header.stamp)] = t;
+          frame_arrival_[rt::to_ns(m->header.stamp)] = {t, rt::to_isometry(m->pose.pose, "ground_truth").translation()};
           frames_.push_back(t);
           // The image->output latency stays far below this; older stamps are never looked up.
           if (frame_arrival_.size() > 4000) prune_frames(t - 60.0);
@@ -125,7 +144,12 @@ class Watch {
     odom_sub_ = std::make_unique<rt::Subscription<OdomMsg>>(
         context_, "rt/odom", rt::Qos::state(), &strand_, [this](const rt::MessagePtr<OdomMsg>& m) {
           std::lock_guard<std::mutex> lock(mutex_);
-          odom_.push_back(arrival(rt::to_ns(m->header.stamp)));
+          const int64_t stamp = rt::to_ns(m->header.stamp);
+          odom_.push_back(arrival(stamp));
+          // VO runs open loop here (nothing flies on it): its drift is reported, not checked.
+          const auto gt = frame_arrival_.find(stamp);
+          if (gt != frame_arrival_.end())
+            vo_error_.push_back({odom_.back().t, rt::to_isometry(m->pose.pose, "odom").translation() - gt->second.p_map});
         });
     // Like the planner's reader: reliable, transient-local (the mapper's writer keeps a bounded
     // history, so a slow reader loses deltas instead of blocking the mapper — what is checked here).
@@ -174,25 +198,33 @@ class Watch {
             stats_.push_back({t, component, m->cpu_percent, m->rss_bytes, rt::get_string(s.name), s.count, s.last_ms});
           }
         });
-    goal_pub_ = std::make_unique<rt::Publisher<GoalMsg>>(context_, "rt/goal_pose", rt::Qos::events());
+    // The vehicle's true pose (vehicle_sim integrates it at control_rate_hz and publishes every tick).
+    vehicle_sub_ = std::make_unique<rt::Subscription<PoseMsg>>(
+        context_, "rt/sim/vehicle_pose", rt::Qos::state(), &strand_, [this](const rt::MessagePtr<PoseMsg>& m) {
+          std::lock_guard<std::mutex> lock(mutex_);
+          vehicle_.push_back({mono_s(), rt::to_isometry(m->pose, "vehicle_pose").translation()});
+        });
+    // vehicle_sim publishes the next goal when it reaches one: each sample is a goal reached.
+    goal_sub_ = std::make_unique<rt::Subscription<PoseMsg>>(
+        context_, "rt/goal_pose", rt::Qos::events(), &strand_, [this](const rt::MessagePtr<PoseMsg>& m) {
+          std::lock_guard<std::mutex> lock(mutex_);
+          goals_.push_back({mono_s(), rt::to_isometry(m->pose, "goal_pose").translation()});
+        });
+    // A zero command is the watchdog's hover (no fresh plan or pose) or the planner holding.
+    cmd_sub_ = std::make_unique<rt::Subscription<TwistMsg>>(
+        context_, "rt/cmd_vel", rt::Qos::state(), &strand_, [this](const rt::MessagePtr<TwistMsg>& m) {
+          std::lock_guard<std::mutex> lock(mutex_);
+          const auto& v = m->twist.linear;
+          cmds_.push_back({mono_s(), v.x == 0 && v.y == 0 && v.z == 0 && m->twist.angular.z == 0});
+        });
   }
-
-  void publish_goal(const Eigen::Vector3d& g) {
-    auto msg = rt::make_message<GoalMsg>();
-    // Stamp 0: the planner's source_stamp is the newest of map, odometry and goal stamps, and it
-    // must stay an image stamp for the latency measurement.
-    rt::fill_header(msg->header, 0, "map");
-    msg->pose.position.x = g.x();
-    msg->pose.position.y = g.y();
-    msg->pose.position.z = g.z();
-    msg->pose.orientation.w = 1.0;
-    goal_pub_->publish(msg);
-  }
-  bool goal_matched() const { return goal_pub_->remote_subscribers() > 0; }
 
   std::mutex mutex_;  // guards everything below
   std::vector<double> frames_;
   std::vector<Arrival> odom_, deltas_, status_;
+  std::vector<Position> vo_error_;  // p_map = VO position - true position of the same stamp
+  std::vector<Position> vehicle_, goals_;
+  std::vector<std::pair<double, bool>> cmds_;  // arrival, zero command
   std::vector<StatsSample> stats_;
   std::map<uint64_t, uint64_t> delta_last_;  // session -> last sequence
   uint64_t delta_gaps_ = 0, status_gaps_ = 0, status_out_of_order_ = 0, status_count_ = 0, path_count_ = 0;
@@ -205,22 +237,23 @@ class Watch {
   Arrival arrival(int64_t image_stamp_ns) {
     const double t = mono_s();
     const auto it = frame_arrival_.find(image_stamp_ns);
-    return {t, it == frame_arrival_.end() ? NAN : 1e3 * (t - it->second)};
+    return {t, it == frame_arrival_.end() ? NAN : 1e3 * (t - it->second.t)};
   }
   void prune_frames(double before) {
     for (auto it = frame_arrival_.begin(); it != frame_arrival_.end();)
-      it = it->second < before ? frame_arrival_.erase(it) : std::next(it);
+      it = it->second.t < before ? frame_arrival_.erase(it) : std::next(it);
   }
 
   rt::Context context_;
   rt::Strand strand_{"soak_watch", context_.participant()};
-  std::unordered_map<int64_t, double> frame_arrival_;
+  std::unordered_map<int64_t, Position> frame_arrival_;  // image stamp -> ground-truth arrival, true position
   std::unique_ptr<rt::Subscription<OdomMsg>> gt_sub_, odom_sub_;
   std::unique_ptr<rt::Subscription<DeltaMsg>> delta_sub_;
   std::unique_ptr<rt::Subscription<StatusMsg>> status_sub_;
   std::unique_ptr<rt::Subscription<PathMsg>> path_sub_;
   std::unique_ptr<rt::Subscription<StatsMsg>> stats_sub_;
-  std::unique_ptr<rt::Publisher<GoalMsg>> goal_pub_;
+  std::unique_ptr<rt::Subscription<PoseMsg>> vehicle_sub_, goal_sub_;
+  std::unique_ptr<rt::Subscription<TwistMsg>> cmd_sub_;
 };
 
 struct RssSample {
@@ -230,10 +263,20 @@ struct RssSample {
   long kb;
 };
 
+// The measured latencies, each as median and p95 (ms).
+struct Latency {
+  double median = NAN, p95 = NAN;
+};
+
 // Per-minute figures (bucket [t0 + i*len, t0 + (i+1)*len)).
 struct Minute {
-  int frames = 0, depth = 0, vo = 0, deltas = 0, statuses = 0;
-  double odom_ms = NAN, delta_ms = NAN, plan_ms = NAN;
+  int frames = 0, depth = 0, vo = 0, deltas = 0, statuses = 0, goals = 0;
+  double fps = NAN;
+  Latency odom, delta, plan;
+  double flown_m = 0;           // true path length flown in the minute
+  double hover_share = NAN;     // zero /cmd_vel commands / all commands
+  double min_clearance_m = NAN;  // true position to the nearest surface of the world
+  double vo_drift_m = NAN;       // median |VO position - true position| of the minute's /odom
   std::map<std::string, double> stage_ms;  // component -> median last_ms of its main stage
 };
 
@@ -242,11 +285,12 @@ int bucket_of(double t, double t0, double len, int n) {
   return b >= 0 && b < n ? b : -1;
 }
 
-std::vector<Minute> per_minute(Watch& w, double t0, double len, int n) {
+std::vector<Minute> per_minute(Watch& w, const sim::World& world, double t0, double len, int n) {
   std::vector<Minute> m(n);
-  std::vector<std::vector<double>> odom(n), delta(n), plan(n);
+  std::vector<std::vector<double>> odom(n), delta(n), plan(n), drift(n);
   std::vector<std::map<std::string, std::vector<double>>> stage(n);
   std::vector<std::map<std::string, std::pair<uint64_t, uint64_t>>> count_range(n);  // first, last count
+  std::vector<int> cmds(n, 0), zero_cmds(n, 0);
   std::lock_guard<std::mutex> lock(w.mutex_);
   for (double t : w.frames_)
     if (int b = bucket_of(t, t0, len, n); b >= 0) ++m[b].frames;
@@ -269,10 +313,29 @@ std::vector<Minute> per_minute(Watch& w, double t0, double len, int n) {
     auto [it, fresh] = count_range[b].try_emplace(s.component, s.count, s.count);
     if (!fresh) it->second.second = s.count;
   }
+  for (size_t i = 0; i < w.vehicle_.size(); ++i) {
+    const int b = bucket_of(w.vehicle_[i].t, t0, len, n);
+    if (b < 0) continue;
+    if (i > 0) m[b].flown_m += (w.vehicle_[i].p_map - w.vehicle_[i - 1].p_map).norm();
+    const double c = world.signed_distance(w.vehicle_[i].p_map);
+    m[b].min_clearance_m = std::isfinite(m[b].min_clearance_m) ? std::min(m[b].min_clearance_m, c) : c;
+  }
+  for (const Position& g : w.goals_)
+    if (int b = bucket_of(g.t, t0, len, n); b >= 0) ++m[b].goals;
+  for (const auto& [t, zero] : w.cmds_)
+    if (int b = bucket_of(t, t0, len, n); b >= 0) {
+      ++cmds[b];
+      zero_cmds[b] += zero;
+    }
+  for (const Position& e : w.vo_error_)
+    if (int b = bucket_of(e.t, t0, len, n); b >= 0) drift[b].push_back(e.p_map.norm());
   for (int b = 0; b < n; ++b) {
-    m[b].odom_ms = median(odom[b]);
-    m[b].delta_ms = median(delta[b]);
-    m[b].plan_ms = median(plan[b]);
+    m[b].fps = m[b].frames / len;
+    m[b].odom = {median(odom[b]), quantile(odom[b], 0.95)};
+    m[b].delta = {median(delta[b]), quantile(delta[b], 0.95)};
+    m[b].plan = {median(plan[b]), quantile(plan[b], 0.95)};
+    m[b].vo_drift_m = median(drift[b]);
+    if (cmds[b] > 0) m[b].hover_share = static_cast<double>(zero_cmds[b]) / cmds[b];
     for (auto& [c, v] : stage[b]) m[b].stage_ms[c] = median(v);
     // Frames stereo_depth processed: its stage counter advanced by this much within the minute
     // (stats arrive once a second, so up to one second's frames fall into the next minute).
@@ -282,15 +345,29 @@ std::vector<Minute> per_minute(Watch& w, double t0, double len, int n) {
   return m;
 }
 
-std::string fmt_ms(double v) {
+std::string fmt(double v, const char* format = "%.1f") {
   char buf[32];
-  std::snprintf(buf, sizeof buf, std::isfinite(v) ? "%.1f" : "-", v);
+  std::snprintf(buf, sizeof buf, std::isfinite(v) ? format : "-", v);
   return buf;
 }
+std::string fmt_latency(const Latency& l) { return fmt(l.median) + "/" + fmt(l.p95); }
 
-TEST(Soak, RealTimePipelineKeepsMemoryLatencyAndReliableTopicsSteady) {
-  if (!std::ifstream(kLaunch) || !std::ifstream("tests/soak/launch/soak_loop.yaml"))
-    GTEST_SKIP() << "run from the repository root";
+// Entries into collision of the true trajectory: closer to a surface than the vehicle's radius,
+// or below the ground.
+int collisions(const std::vector<Position>& trajectory, const sim::World& world, double radius_m, double t0) {
+  int n = 0;
+  bool in = false;
+  for (const Position& s : trajectory) {
+    if (s.t < t0) continue;
+    const bool hit = world.signed_distance(s.p_map) < radius_m || s.p_map.z() < world.ground_height();
+    n += hit && !in;
+    in = hit;
+  }
+  return n;
+}
+
+TEST(Soak, RealTimeMissionKeepsMemoryLatencyAndReliableTopicsSteady) {
+  if (!std::ifstream(kLaunch) || !std::ifstream(kMission)) GTEST_SKIP() << "run from the repository root";
   const double minutes = env_seconds_or_minutes("KESTREL_SOAK_MINUTES", 10.0, 20.0);
   const double run_s = 60.0 * minutes;
   // The brief's warm-up: the first 2 minutes of a 10-minute run, i.e. 20 %.
@@ -300,6 +377,8 @@ TEST(Soak, RealTimePipelineKeepsMemoryLatencyAndReliableTopicsSteady) {
   const std::string out_dir = std::string(bin_env ? bin_env : "build") + "/soak";
   std::filesystem::create_directories(out_dir);
   const std::string launch_path = std::filesystem::absolute(kLaunch).string();
+  const sim::World world = sim::World::load(sim::resolve_world_path(kWorld));
+  const double vehicle_radius_m = Parameters::from_file(kMission).child("vehicle").get_double("radius_m", 0.35);
 
   Watch watch;
   Child launch = spawn({kestrel_bin(), "launch", launch_path}, out_dir + "/launch.log");
@@ -316,26 +395,25 @@ TEST(Soak, RealTimePipelineKeepsMemoryLatencyAndReliableTopicsSteady) {
       60))
       << read_file(launch.log_path).substr(0, 20000);
   pids["supervisor"] = launch.pid;
-  // Start the clock when the pipeline runs end to end: the first plan answering an image.
-  ASSERT_TRUE(eventually([&] { return watch.goal_matched(); }, 60)) << "planner never matched /goal_pose";
-  const std::vector<Eigen::Vector3d> goals = {{19.0, 9.0, 3.0}, {1.0, 1.0, 1.5}};
-  watch.publish_goal(goals[0]);
+  // Start the clock when the mission runs end to end: the vehicle has taken off and a plan
+  // answered an image.
   ASSERT_TRUE(eventually(
       [&] {
         std::lock_guard<std::mutex> lock(watch.mutex_);
-        return !watch.status_.empty() && std::isfinite(watch.status_.back().latency_ms);
+        return !watch.vehicle_.empty() && !watch.status_.empty() && std::isfinite(watch.status_.back().latency_ms);
       },
-      120))
-      << "no plan answering an image stamp\n" << read_file(launch.log_path).substr(0, 20000);
+      180))
+      << "the vehicle never took off, or no plan answered an image stamp\n"
+      << read_file(launch.log_path).substr(0, 20000);
 
-  std::printf("[ soak ] %.1f min at 20 Hz (320x240), warm-up %.0f s, RSS windows %.0f s, samples in %s\n", minutes,
-              warmup_s, window_s, out_dir.c_str());
+  std::printf("[ soak ] %.1f min, camera asked for 20 Hz (320x240), vehicle_sim flying %s, warm-up %.0f s, "
+              "RSS windows %.0f s, samples in %s\n",
+              minutes, kMission, warmup_s, window_s, out_dir.c_str());
   std::fflush(stdout);
   const double t0 = mono_s();
   std::vector<RssSample> rss;
   std::vector<std::string> pid_changes;
-  size_t goal_index = 0;
-  double next_goal = t0 + kGoalPeriodS, next_rss = t0, next_progress = t0 + 60;
+  double next_rss = t0, next_progress = t0 + 60;
   bool launch_died = false;
   while (mono_s() < t0 + run_s) {
     const double t = mono_s();
@@ -348,12 +426,10 @@ TEST(Soak, RealTimePipelineKeepsMemoryLatencyAndReliableTopicsSteady) {
       }
       next_rss += kRssPeriodS;
     }
-    if (t >= next_goal) {
-      watch.publish_goal(goals[++goal_index % goals.size()]);
-      next_goal += kGoalPeriodS;
-    }
     if (t >= next_progress) {
-      std::printf("[ soak ] %.0f s\n", t - t0);
+      std::lock_guard<std::mutex> lock(watch.mutex_);
+      std::printf("[ soak ] %.0f s: %zu frames, %zu goals reached\n", t - t0, watch.frames_.size(),
+                  watch.goals_.size() - 1);
       std::fflush(stdout);
       next_progress += 60;
     }
@@ -397,30 +473,44 @@ TEST(Soak, RealTimePipelineKeepsMemoryLatencyAndReliableTopicsSteady) {
   // ---- per minute ---------------------------------------------------------------------------------
   const int n_min = std::max(1, static_cast<int>(std::floor(minutes)));
   const double bucket_s = run_s / n_min;
-  const std::vector<Minute> per = per_minute(watch, t0, bucket_s, n_min);
+  const std::vector<Minute> per = per_minute(watch, world, t0, bucket_s, n_min);
   std::ofstream min_csv(out_dir + "/minutes.csv");
-  min_csv << "minute,frames_published,depth_processed,odom,deltas,statuses,image_to_odom_ms,image_to_delta_ms,"
-             "image_to_plan_ms";
+  min_csv << "minute,frames_published,camera_fps,depth_processed,odom,deltas,statuses,image_to_odom_ms,"
+             "image_to_odom_p95_ms,image_to_delta_ms,image_to_delta_p95_ms,image_to_plan_ms,image_to_plan_p95_ms,"
+             "flown_m,goals_reached,hover_share,min_clearance_m,vo_drift_m";
   for (const auto& [c, stage] : kMainStage) min_csv << ',' << c << '_' << stage << "_ms";
   min_csv << '\n';
-  std::printf("\n%-4s %7s %7s %7s %7s %7s %9s %9s %9s |", "min", "frames", "depth", "odom", "deltas", "status",
-              "img>odom", "img>delta", "img>plan");
-  for (const auto& [c, stage] : kMainStage) std::printf(" %s.%s", c.c_str(), stage.c_str());
-  std::printf("  (latency/stage: median ms)\n");
+  std::printf("\n%-4s %6s %5s %6s %6s %6s %6s %13s %13s %13s\n", "min", "frames", "fps", "depth", "odom", "deltas",
+              "status", "img>odom", "img>delta", "img>plan");
   for (int i = 0; i < n_min; ++i) {
     const Minute& m = per[i];
-    min_csv << i << ',' << m.frames << ',' << m.depth << ',' << m.vo << ',' << m.deltas << ',' << m.statuses << ','
-            << m.odom_ms << ',' << m.delta_ms << ',' << m.plan_ms;
-    std::printf("%-4d %7d %7d %7d %7d %7d %9s %9s %9s |", i, m.frames, m.depth, m.vo, m.deltas, m.statuses,
-                fmt_ms(m.odom_ms).c_str(), fmt_ms(m.delta_ms).c_str(), fmt_ms(m.plan_ms).c_str());
-    nlohmann::json jm = {{"frames_published", m.frames}, {"depth_processed", m.depth}, {"odom", m.vo},
-                         {"deltas", m.deltas}, {"statuses", m.statuses}, {"image_to_odom_ms", m.odom_ms},
-                         {"image_to_delta_ms", m.delta_ms}, {"image_to_plan_ms", m.plan_ms}};
+    std::printf("%-4d %6d %5.1f %6d %6d %6d %6d %13s %13s %13s\n", i, m.frames, m.fps, m.depth, m.vo, m.deltas,
+                m.statuses, fmt_latency(m.odom).c_str(), fmt_latency(m.delta).c_str(), fmt_latency(m.plan).c_str());
+  }
+  std::printf("(latency: median/p95 ms)\n\n%-4s %7s %5s %6s %9s %8s |", "min", "flown_m", "goals", "hover",
+              "clear_m", "vo_drift");
+  for (const auto& [c, stage] : kMainStage) std::printf(" %s.%s", c.c_str(), stage.c_str());
+  std::printf("  (stage: median ms)\n");
+  for (int i = 0; i < n_min; ++i) {
+    const Minute& m = per[i];
+    min_csv << i << ',' << m.frames << ',' << m.fps << ',' << m.depth << ',' << m.vo << ',' << m.deltas << ','
+            << m.statuses << ',' << m.odom.median << ',' << m.odom.p95 << ',' << m.delta.median << ','
+            << m.delta.p95 << ',' << m.plan.median << ',' << m.plan.p95 << ',' << m.flown_m << ',' << m.goals << ','
+            << m.hover_share << ',' << m.min_clearance_m << ',' << m.vo_drift_m;
+    std::printf("%-4d %7.1f %5d %5s%% %9s %8s |", i, m.flown_m, m.goals, fmt(100 * m.hover_share, "%.0f").c_str(),
+                fmt(m.min_clearance_m, "%.2f").c_str(), fmt(m.vo_drift_m, "%.2f").c_str());
+    nlohmann::json jm = {{"frames_published", m.frames}, {"camera_fps", m.fps}, {"depth_processed", m.depth},
+                         {"odom", m.vo}, {"deltas", m.deltas}, {"statuses", m.statuses},
+                         {"image_to_odom_ms", {{"median", m.odom.median}, {"p95", m.odom.p95}}},
+                         {"image_to_delta_ms", {{"median", m.delta.median}, {"p95", m.delta.p95}}},
+                         {"image_to_plan_ms", {{"median", m.plan.median}, {"p95", m.plan.p95}}},
+                         {"flown_m", m.flown_m}, {"goals_reached", m.goals}, {"hover_share", m.hover_share},
+                         {"min_clearance_m", m.min_clearance_m}, {"vo_drift_m", m.vo_drift_m}};
     for (const auto& [c, stage] : kMainStage) {
       const auto it = m.stage_ms.find(c);
       const double v = it == m.stage_ms.end() ? NAN : it->second;
       min_csv << ',' << v;
-      std::printf(" %*s", static_cast<int>(c.size() + stage.size() + 1), fmt_ms(v).c_str());
+      std::printf(" %*s", static_cast<int>(c.size() + stage.size() + 1), fmt(v).c_str());
       jm["stage_ms"][c + "." + stage] = v;
     }
     min_csv << '\n';
@@ -432,21 +522,47 @@ TEST(Soak, RealTimePipelineKeepsMemoryLatencyAndReliableTopicsSteady) {
     EXPECT_GT(m.vo, 0) << "minute " << i << ": no /odom";
     EXPECT_GT(m.deltas, 0) << "minute " << i << ": no /map/delta";
     EXPECT_GT(m.statuses, 0) << "minute " << i << ": no /planner/status";
+    EXPECT_GT(m.flown_m, kMinFlownPerMinuteM * bucket_s / 60.0)
+        << "minute " << i << ": the vehicle was not flying (hover share " << m.hover_share << ")";
+  }
+  int frames_total = 0;
+  for (const Minute& m : per) frames_total += m.frames;
+  summary["camera_fps"] = frames_total / run_s;
+
+  // ---- the flight -------------------------------------------------------------------------------
+  {
+    std::lock_guard<std::mutex> lock(watch.mutex_);
+    double flown = 0, clearance = INFINITY;
+    for (const Minute& m : per) {
+      flown += m.flown_m;
+      if (std::isfinite(m.min_clearance_m)) clearance = std::min(clearance, m.min_clearance_m);
+    }
+    const int hits = collisions(watch.vehicle_, world, vehicle_radius_m, t0);
+    // The first goal is published at take-off, every other one when the previous was reached.
+    const size_t reached = watch.goals_.empty() ? 0 : watch.goals_.size() - 1;
+    summary["flight"] = {{"flown_m", flown}, {"goals_reached", reached}, {"min_clearance_m", clearance},
+                         {"collisions", hits}, {"vehicle_radius_m", vehicle_radius_m}};
+    std::printf("\nflight: %.0f m flown, %zu goals reached, min clearance %.2f m, %d collisions; camera %.1f "
+                "frames/s over the run\n",
+                flown, reached, clearance, hits, frames_total / run_s);
+    EXPECT_EQ(hits, 0) << "the true trajectory came within " << vehicle_radius_m << " m of a surface";
+    EXPECT_GE(reached, 1u) << "the vehicle never reached a goal";
   }
 
   // ---- latency stability: the first whole minute after warm-up vs the last ----------------------
   const int first = std::min(n_min - 1, static_cast<int>(std::ceil(warmup_s / bucket_s)));
   const int last = n_min - 1;
-  const std::vector<std::pair<std::string, double Minute::*>> latencies = {
-      {"image_to_odom_ms", &Minute::odom_ms}, {"image_to_delta_ms", &Minute::delta_ms},
-      {"image_to_plan_ms", &Minute::plan_ms}};
-  std::printf("\nlatency (median ms), minute %d vs minute %d:", first, last);
+  const std::vector<std::pair<std::string, Latency Minute::*>> latencies = {
+      {"image_to_odom_ms", &Minute::odom}, {"image_to_delta_ms", &Minute::delta}, {"image_to_plan_ms", &Minute::plan}};
+  std::printf("latency (median/p95 ms), minute %d vs minute %d:", first, last);
   for (const auto& [name, field] : latencies) {
-    const double a = per[first].*field, b = per[last].*field;
-    std::printf("  %s %s -> %s", name.c_str(), fmt_ms(a).c_str(), fmt_ms(b).c_str());
-    summary["latency"][name] = {{"first_minute", first}, {"first_ms", a}, {"last_ms", b}};
-    EXPECT_TRUE(std::isfinite(a) && std::isfinite(b)) << name << ": no matched samples";
-    EXPECT_LE(b, kLatencyGrowthFactor * a + kLatencySlackMs) << name << " grew from " << a << " to " << b << " ms";
+    const Latency a = per[first].*field, b = per[last].*field;
+    std::printf("  %s %s -> %s", name.c_str(), fmt_latency(a).c_str(), fmt_latency(b).c_str());
+    summary["latency"][name] = {{"first_minute", first}, {"first_median_ms", a.median}, {"first_p95_ms", a.p95},
+                                {"last_median_ms", b.median}, {"last_p95_ms", b.p95}};
+    EXPECT_TRUE(std::isfinite(a.median) && std::isfinite(b.median)) << name << ": no matched samples";
+    EXPECT_LE(b.median, kLatencyGrowthFactor * a.median + kLatencySlackMs)
+        << name << " median grew from " << a.median << " to " << b.median << " ms";
   }
   std::printf("\n");
 

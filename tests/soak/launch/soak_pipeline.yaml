@@ -1,15 +1,20 @@
-# Soak pipeline (tests/soak, issue 11 item 4): experiment1 rendered at 320x240 and 20 Hz on the wall
-# clock (640x480 SGM + VO + rendering cannot keep 20 Hz on 2 shared cores), flying the closed
-# loop of soak_loop.yaml (one lap of vo_experiment1 around the iron structure) forever;
-# sim_camera -> stereo_depth -> stereo_odometry, stereo_depth -> octomap_mapper -> dstar_planner,
-# one OS process per component so every topic crosses DDS and each process has its own RSS.
+# Soak mission (tests/soak, issue 11 item 4): thesis experiment 1 in REAL TIME with the vehicle
+# flying, one OS process per component so every topic crosses DDS and each process has its own RSS:
+#   sim_camera (renders at the newest /sim/vehicle_pose, 20 Hz on the wall clock, 320x240)
+#     -> stereo_depth -> stereo_odometry
+#     -> stereo_depth -> octomap_mapper -> dstar_planner -> vehicle_sim (pure pursuit on the
+#        planner's path, 50 Hz on the wall clock, stale-input watchdog) -> /sim/vehicle_pose -> sim_camera
+# vehicle_sim flies soak_mission.yaml: 32 round trips between two corners of the world, its own
+# goals one after the other (the test publishes none).
+# 320x240, not 640x480: rendering + SGM + VO + mapping at 640x480 cannot come close to 20 Hz on 2 cores.
 # Real time: best-effort `sensor` frames, every stage takes the newest input and drops the rest.
-# The mapper and the planner take the pose from /sim/ground_truth rather than /odom: over a
-# 10-minute loop VO drift would keep adding genuinely new voxels, and map growth would hide (or be
-# mistaken for) a leak. VO still processes every frame it can and /odom is measured.
-# The soak test (tests/soak/soak_test.cpp) publishes the goals and stops the run with SIGINT.
+# Mapper, planner and vehicle take the pose from /sim/ground_truth rather than /odom: over ten
+# minutes of shuttling, VO drift would keep adding genuinely new voxels (map growth would hide, or
+# be mistaken for, a leak) and would steer the vehicle off the planned corridor. VO still runs on
+# every frame it gets; the test measures its latency and its drift against ground truth.
+# The soak test (tests/soak/soak_test.cpp) watches over DDS and /proc and stops the run with SIGINT.
 # The domain comes from $KESTREL_DOMAIN_ID (set by ctest); dds_config keeps it on loopback.
-description: soak pipeline (experiment1 loop, 320x240 @ 20 Hz, real time, one process per component)
+description: soak mission (experiment1 shuttle, vehicle_sim, 320x240 @ 20 Hz, real time, one process per component)
 dds_config: ../../../config/cyclonedds/loopback.xml
 domain_id: 0
 processes:
@@ -19,8 +24,8 @@ processes:
         name: sim_camera
         parameters:
           world: experiment1
-          mode: trajectory
-          trajectory: tests/soak/launch/soak_loop.yaml
+          mode: vehicle
+          epoch_s: 1.0           # stamps > 0: the planner's source_stamp must stay an image stamp
           rate_hz: 20
           width: 320
           height: 240
@@ -29,8 +34,6 @@ processes:
           qos: sensor
           lockstep: false
           max_range_m: 60
-          duration_s: 1000000   # the loop repeats; the test ends the run
-          exit_at_end: false
   - name: depth
     components:
       - type: stereo_depth
@@ -40,8 +43,8 @@ processes:
     components:
       - type: stereo_odometry
         name: stereo_odometry
-        # The loop's start, yaw along the closing Catmull-Rom tangent.
-        parameters: {qos: sensor, max_features: 500, publish_tf: false, initial_pose: [2.0, 0.9, 1.0, -0.6747]}
+        # experiment1's start, yaw 24 deg.
+        parameters: {qos: sensor, max_features: 500, publish_tf: false, initial_pose: [1.0, 1.0, 0.5, 0.4188790204786391]}
   - name: mapper
     components:
       - type: octomap_mapper
@@ -53,4 +56,16 @@ processes:
       - type: dstar_planner
         name: dstar_planner
         remap: {/odom: /sim/ground_truth}
-        parameters: {resolution: 0.2, safety_radius: 0.5, unknown: free, stale_after_s: 1.0, replan_period_s: 1.0}
+        parameters: {resolution: 0.2, safety_radius: 1.4, stale_after_s: 1.0, replan_period_s: 1.0}
+  - name: vehicle
+    components:
+      - type: vehicle_sim
+        name: vehicle_sim
+        parameters:
+          mission: tests/soak/launch/soak_mission.yaml
+          mode: realtime
+          control_rate_hz: 50
+          stale_after_s: 0.5
+          pose_topic: /sim/ground_truth
+          exit_at_end: false     # the test ends the run; out of legs, the vehicle stops and the test fails
+          wait_for_components: [sim_camera, stereo_depth, stereo_odometry, octomap_mapper, dstar_planner]
