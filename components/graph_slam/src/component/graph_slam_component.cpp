@@ -81,6 +81,13 @@ class GraphSlamComponent : public rt::Component {
     o.odom_sigma_translation = p.get_double("odom_sigma_translation", o.odom_sigma_translation, 1e-6, 100.0);
     o.odom_sigma_rotation = p.get_double("odom_sigma_rotation", o.odom_sigma_rotation, 1e-6, 10.0);
     o.optimize_on_loop = p.get_bool("optimize_on_loop", o.optimize_on_loop);
+    o.consistency.enabled = p.get_bool("loop_consistency", o.consistency.enabled);
+    o.consistency.chi2_threshold =
+        p.get_double("loop_consistency_chi2", o.consistency.chi2_threshold, 0.1, 1e6);
+    o.consistency.drift_translation_per_m =
+        p.get_double("drift_translation_per_m", o.consistency.drift_translation_per_m, 0.0, 1.0);
+    o.consistency.drift_rotation_per_m =
+        p.get_double("drift_rotation_per_m", o.consistency.drift_rotation_per_m, 0.0, 1.0);
     o.T_base_camera = vo.T_base_camera;  // one camera mounting for both
     map_path_ = p.get_string("map_path", "");
     save_map_ = p.get_bool("save_map", !map_path_.empty());
