@@ -38,14 +38,6 @@ constexpr double kFx = 400.0;
 constexpr double kBaseline = 0.12;
 constexpr int64_t kEpochNs = 1'000'000'000'000LL + 123'456'789LL;  // odd nanoseconds: exact stamp copy
 
-std::string tmpdir() {
-  std::string d = ::testing::TempDir() + "/kestrel-stereo-it-" + std::to_string(getpid()) + "-" +
-                  ::testing::UnitTest::GetInstance()->current_test_info()->name();
-  std::string out;
-  run({"/bin/mkdir", "-p", d}, &out);
-  return d;
-}
-
 std::string depth_yaml(const std::string& parameters) {
   return "processes:\n  - name: depth\n    components:\n      - type: stereo_depth\n        name: depth\n"
          "        parameters: {" + parameters + "}\n";
@@ -87,14 +79,8 @@ StereoCalibration calibration(int width, int height) {
 std::shared_ptr<Frame> make_frame(const cv::Mat& left, const cv::Mat& right, int64_t stamp_ns, uint64_t seq,
                                   bool rectified = true) {
   auto f = rt::make_message<Frame>();
-  rt::fill_header(f->header, stamp_ns, "camera_left_optical_frame");
-  f->sequence_number = seq;
+  rt::fill_stereo_frame(*f, left, right, calibration(left.cols, left.rows), stamp_ns, seq, "camera_left_optical_frame");
   f->rectified = rectified;
-  f->baseline = kBaseline;
-  rt::fill_image(f->left, left, stamp_ns, "camera_left_optical_frame");
-  rt::fill_image(f->right, right, stamp_ns, "camera_left_optical_frame");
-  rt::fill_camera_infos(f->left_info, f->right_info, calibration(left.cols, left.rows), stamp_ns,
-                        "camera_left_optical_frame");
   if (!rectified) {  // raw model: pinhole without distortion, identity rectification
     for (auto* info : {&f->left_info, &f->right_info}) {
       const double d[5] = {0, 0, 0, 0, 0};
@@ -184,7 +170,7 @@ double median(std::vector<double> v) {
 
 // `kestrel launch` of one stereo_depth component with these parameters (YAML flow-map body).
 Child launch_depth(const std::string& parameters) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("stereo-it");
   write_file(dir + "/depth.yaml", depth_yaml(parameters));
   return spawn({kestrel_bin(), "launch", dir + "/depth.yaml"}, dir + "/launch.log");
 }
@@ -250,8 +236,13 @@ TEST(StereoDepthComponent, PlanesGiveTheirDepthWithTheFrameStampAndBadFramesAreD
       EXPECT_STREQ(disp.encoding, "32FC1");
       EXPECT_EQ(disp.width, static_cast<uint32_t>(w));
       EXPECT_EQ(disp.height, static_cast<uint32_t>(h));
-      // Unit directions: the image border without a valid match yields free rays.
-      for (const auto& r : rt::cloud_xyz(rays, "free_rays")) EXPECT_NEAR(r.norm(), 1.0f, 1e-4f);
+      // The image border yields free rays as free-space end points: without a match, bounded by the
+      // plane matched right of the border (never through it; the farthest plane is d = 10.5), or at a
+      // (mis)match beyond the 7 m stereo range.
+      for (const auto& r : rt::cloud_xyz(rays, "free_rays")) {
+        EXPECT_GT(r.z(), 0.0f);
+        EXPECT_TRUE(r.z() < kFx * kBaseline / 10.5 || r.z() > 7.0f) << r.transpose();
+      }
     }
     const Image& disp = *camera.disparities.at(stamp_of(0));
     const cv::Mat dm = rt::image_view(disp, "disparity");
@@ -324,7 +315,7 @@ TEST(StereoDepthComponent, PlanesGiveTheirDepthWithTheFrameStampAndBadFramesAreD
 }
 
 TEST(StereoDepthComponent, InvalidParametersAreRejectedNamingTheKey) {
-  const std::string dir = tmpdir();
+  const std::string dir = test_dir("stereo-it");
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"max_disparity: 50", "max_disparity"}, {"method: census", "method"}, {"p1: 100, p2: 50", "p2"},
       {"max_range_m: 5, min_range_m: 6", "min_range_m"}, {"speckel: 10", "speckel: unknown parameter"}};
