@@ -103,6 +103,9 @@ class StereoDepthComponent : public rt::Component {
     if (c.min_range_m >= c.max_range_m) p.fail("min_range_m", "must be smaller than max_range_m");
     c.voxel_size_m = p.get_double("voxel_size_m", cd.voxel_size_m, 0.0, 100.0);
     c.free_ray_stride = static_cast<int>(p.get_int("free_ray_stride", cd.free_ray_stride, 0, 1024));
+    c.free_ray_window_px = static_cast<int>(p.get_int("free_ray_window_px", cd.free_ray_window_px, 0, 256));
+    c.free_ray_margin_px = p.get_double("free_ray_margin_px", cd.free_ray_margin_px, 0.0, 64.0);
+    c.free_ray_margin_m = p.get_double("free_ray_margin_m", cd.free_ray_margin_m, 0.0, 10.0);
     c.pixel_stride = static_cast<int>(p.get_int("pixel_stride", cd.pixel_stride, 1, 1024));
     publish_disparity_ = p.get_bool("publish_disparity", false);
     const rt::Qos qos = rt::Qos::by_name(
