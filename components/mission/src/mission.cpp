@@ -256,6 +256,7 @@ nlohmann::json MissionResult::to_json(const MissionSpec& spec) const {
     wait.push_back(s.wait_ms);
     if (s.slam_ms > 0) slam_ms.push_back(s.slam_ms);  // keyframes only
   }
+  if (realtime.enabled && slam_ms.empty()) slam_ms = realtime.slam_process_ms;  // SLAM on its own thread
   auto stat = [](const std::vector<double>& v) {
     return nlohmann::json{{"median", percentile(v, 0.5)}, {"p95", percentile(v, 0.95)}};
   };
@@ -348,13 +349,20 @@ struct Perception {
 };
 
 // Stereo depth, VO, graph SLAM, mapper and planner of one mission. perceive() and
-// map_and_plan() may run on two different threads (they share no state); each of them
-// must only be called from one thread at a time.
+// map_and_plan() may run on two different threads (they share no state but the real-time SLAM
+// hand-over below, which is locked); each of them must only be called from one thread at a time.
+//
+// Real time (`realtime`): graph SLAM runs on its own thread. A keyframe's place recognition,
+// verification and optimisation take several camera periods (loop_course, 640x480 under load:
+// median 193 ms), so calling it from the VO thread would make the VO skip frames at every
+// keyframe. The VO hands the keyframe over and flies on the newest map->odom SLAM has published;
+// a loop correction reaches the mapper with the next frame it integrates. Lockstep keeps SLAM
+// inline (deterministic).
 class Pipeline {
  public:
   Pipeline(const MissionSpec& spec, const sim::World& world, const StereoCalibration& calib,
-           const Eigen::Isometry3d& T_map_start, std::vector<Eigen::Vector3d> goals, bool blocking_rebuilds)
-      : spec_(spec), goals_(std::move(goals)), blocking_rebuilds_(blocking_rebuilds),
+           const Eigen::Isometry3d& T_map_start, std::vector<Eigen::Vector3d> goals, bool realtime)
+      : spec_(spec), goals_(std::move(goals)), blocking_rebuilds_(!realtime), async_slam_(realtime),
         depth_(calib, depth_options(spec, calib)),
         odometry_(calib, odometry_options(spec, T_map_start)),
         T_base_camera_(odometry_.options().T_base_camera),
@@ -367,8 +375,37 @@ class Pipeline {
       so.filter.accept_threshold = spec.slam.loop_threshold;
       so.verifier.min_inliers = spec.slam.min_inliers;
       slam_ = std::make_unique<graph_slam::GraphSlam>(so);
+      if (async_slam_) slam_thread_ = std::thread([this] { slam_loop(); });
     }
     reset_planner();
+  }
+  ~Pipeline() { finish_slam(); }
+  Pipeline(const Pipeline&) = delete;
+  Pipeline& operator=(const Pipeline&) = delete;
+
+  /// Real time: processes the keyframes still queued and stops the SLAM thread (before the
+  /// final optimisation and the scoring read the graph). Rethrows a SLAM failure.
+  void finish_slam() {
+    if (!slam_thread_.joinable()) return;
+    {
+      std::lock_guard<std::mutex> lock(slam_mutex_);
+      slam_stop_ = true;
+    }
+    slam_cv_.notify_all();
+    slam_thread_.join();
+  }
+  void rethrow_slam_failure() {
+    std::lock_guard<std::mutex> lock(slam_mutex_);
+    if (slam_failure_) std::rethrow_exception(slam_failure_);
+  }
+  /// Real time: keyframes SLAM finished, image stamp -> its output; and its own ms per keyframe.
+  StageRecord slam_stage() {
+    std::lock_guard<std::mutex> lock(slam_mutex_);
+    return slam_stage_;
+  }
+  std::vector<double> slam_ms() {
+    std::lock_guard<std::mutex> lock(slam_mutex_);
+    return slam_ms_;
   }
 
   /// `stamp`: the image's wall-clock stamp, the origin of the per-stage latencies.
@@ -406,25 +443,50 @@ class Pipeline {
     std::vector<Eigen::Vector3d> path;  ///< smoothed, map frame
   };
 
+  /// What integrate() did to the map since the last plan().
+  struct MapUpdate {
+    bool rebuilt = false;                      ///< the tree was replaced: the planner reloads it
+    std::vector<planning::CellChange> changes;  ///< otherwise the cells that changed
+  };
+
   /// Integrates the frame, re-integrates the map after a loop closure, replans from `start`
   /// (map frame; the newest estimate) to goal `goal_index`.
   PlanOutput map_and_plan(const Perception& p, const Eigen::Vector3d& start, size_t goal_index, StageTimes* times) {
-    auto t0 = Clock::now();
+    MapUpdate update;
+    integrate(p, &update, times);
+    return plan(update, start, goal_index, p.t, times);
+  }
+
+  /// Mapping half of map_and_plan(); several frames may be integrated before one plan().
+  void integrate(const Perception& p, MapUpdate* update, StageTimes* times) {
+    const auto t0 = Clock::now();
     bool rebuilt = false;
-    if (!p.corrected_cameras.empty() && reintegrate() && mapper_.update_poses(p.corrected_cameras) > 0) {
+    std::map<int64_t, Eigen::Isometry3d> corrections = p.corrected_cameras;
+    if (async_slam_) {
+      std::lock_guard<std::mutex> lock(slam_mutex_);
+      if (!pending_corrections_.empty()) corrections = std::move(pending_corrections_);
+      pending_corrections_.clear();
+    }
+    if (!corrections.empty() && reintegrate() && mapper_.update_poses(corrections) > 0) {
       ++map_rebuilds_;
       // Lockstep waits for the re-integrated map so that runs are reproducible; in real time it
       // is swapped in by a later insert() while the pipeline keeps going.
       if (blocking_rebuilds_) rebuilt = mapper_.wait_for_rebuild().has_value();
     }
     const auto inserted = mapper_.insert(p.points, p.rays, p.T_map_base * T_base_camera_, reintegrate() ? p.node : -1);
-    rebuilt = rebuilt || inserted.rebuilt;
-    std::vector<planning::CellChange> changes;
-    if (!rebuilt) append_changes(inserted.delta, &changes);
+    update->rebuilt = update->rebuilt || rebuilt || inserted.rebuilt;
+    if (update->rebuilt) update->changes.clear();
+    else append_changes(inserted.delta, &update->changes);
     times->mapping_ms = ms_since(t0);
     times->mapping_done_ms = ms_since(p.stamp);
+  }
 
-    t0 = Clock::now();
+  /// Planning half: applies `update` and replans from `start` (frame stamp `t`, for the log).
+  PlanOutput plan(const MapUpdate& update, const Eigen::Vector3d& start, size_t goal_index, double t,
+                  StageTimes* times) {
+    const bool rebuilt = update.rebuilt;
+    const std::vector<planning::CellChange>& changes = update.changes;
+    const auto t0 = Clock::now();
     PlanOutput out;
     if (goal_index != goal_index_) {
       goal_index_ = goal_index;
@@ -435,7 +497,7 @@ class Pipeline {
     out.replanned = rebuilt || !changes.empty();
     planner_->update_start(start);
     const planning::PlanResult plan = planner_->plan();
-    KLOG_DEBUG("mission", "t=" << p.t << " plan " << planning::to_string(plan.status)
+    KLOG_DEBUG("mission", "t=" << t << " plan " << planning::to_string(plan.status)
                                 << (plan.fallback_used ? " (fallback)" : "") << " path " << plan.smoothed_path.size()
                                 << " changes " << changes.size() << " est " << start.transpose());
     // A start or goal inside the inflation (take-off near the ground, a goal next to a wall)
@@ -492,6 +554,23 @@ class Pipeline {
     p->times.odometry_done_ms = ms_since(p->stamp);
     p->status = vo.status;
     p->T_odom_base = vo.T_odom_base;
+    if (slam_ && async_slam_) {
+      since_keyframe_.add(vo);
+      if (vo.is_keyframe && vo.status == stereo_odometry::TrackingStatus::kOk) {
+        std::lock_guard<std::mutex> lock(slam_mutex_);
+        if (slam_failure_) std::rethrow_exception(slam_failure_);
+        // Every processed keyframe becomes the next node of the (fresh) graph: its id is known
+        // now, so the mapper can store the cloud under it (checked when SLAM has run).
+        p->node = slam_submitted_++;
+        slam_queue_.push_back({graph_slam::to_slam_keyframe(odometry_.last_keyframe(), since_keyframe_.take(), vo),
+                               p->stamp, p->node});
+        slam_cv_.notify_all();
+      }
+      std::lock_guard<std::mutex> lock(slam_mutex_);
+      p->T_map_base = T_map_odom_ * vo.T_odom_base;
+      p->times.estimate_done_ms = ms_since(p->stamp);
+      return;
+    }
     if (slam_) {
       since_keyframe_.add(vo);
       // Lost/reset frames carry no trustworthy motion: they never become nodes.
@@ -518,6 +597,43 @@ class Pipeline {
     p->times.estimate_done_ms = ms_since(p->stamp);
   }
 
+  // Real time: the SLAM thread. Keyframes are never dropped (each is a graph node and a mapper
+  // keyframe); on stop the queue is drained so the node ids handed out all exist.
+  void slam_loop() {
+    for (;;) {
+      SlamJob job;
+      {
+        std::unique_lock<std::mutex> lock(slam_mutex_);
+        slam_cv_.wait(lock, [&] { return slam_stop_ || !slam_queue_.empty(); });
+        if (slam_queue_.empty() || slam_failure_) return;
+        job = std::move(slam_queue_.front());
+        slam_queue_.pop_front();
+      }
+      try {
+        const auto t0 = Clock::now();
+        const graph_slam::SlamOutput out = slam_->process(job.keyframe);
+        if (out.node != job.node)
+          throw std::logic_error("mission: SLAM node " + std::to_string(out.node) + " for keyframe expected as node " +
+                                 std::to_string(job.node));
+        std::map<int64_t, Eigen::Isometry3d> corrected;
+        if (out.optimized && out.loop && out.loop->accepted) {  // as in estimate_pose (lockstep)
+          const std::vector<Eigen::Isometry3d> poses = slam_->poses();
+          for (size_t i = 0; i < poses.size(); ++i) corrected[static_cast<int64_t>(i)] = poses[i] * T_base_camera_;
+        }
+        std::lock_guard<std::mutex> lock(slam_mutex_);
+        T_map_odom_ = out.T_map_odom;
+        if (out.optimized) ++optimizations_;
+        if (!corrected.empty()) pending_corrections_ = std::move(corrected);  // the newest supersedes
+        slam_stage_.add(ms_since(job.stamp));
+        slam_ms_.push_back(ms_since(t0));
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(slam_mutex_);
+        slam_failure_ = std::current_exception();
+        return;
+      }
+    }
+  }
+
   void reset_planner() {
     planner_ = std::make_unique<planning::Planner>(planner_options(spec_));
     planner_->set_goal(goals_[goal_index_]);
@@ -528,6 +644,7 @@ class Pipeline {
   const MissionSpec& spec_;
   const std::vector<Eigen::Vector3d> goals_;
   const bool blocking_rebuilds_;
+  const bool async_slam_;
   // Front stage (perceive).
   stereo::StereoDepth depth_;
   stereo_odometry::StereoOdometry odometry_;
@@ -541,7 +658,23 @@ class Pipeline {
   std::unique_ptr<planning::Planner> planner_;
   size_t goal_index_ = 0;
   int map_rebuilds_ = 0;
-  int optimizations_ = 0;  // written by the front stage only
+  int optimizations_ = 0;  // written by the front stage (real time: the SLAM thread, under slam_mutex_)
+  // Real-time SLAM thread and its hand-overs (all under slam_mutex_, T_map_odom_ too in real time).
+  struct SlamJob {
+    graph_slam::Keyframe keyframe;
+    Clock::time_point stamp;  // of the camera frame
+    int64_t node = -1;
+  };
+  std::thread slam_thread_;
+  std::mutex slam_mutex_;
+  std::condition_variable slam_cv_;
+  std::deque<SlamJob> slam_queue_;
+  bool slam_stop_ = false;
+  int64_t slam_submitted_ = 0;
+  std::exception_ptr slam_failure_;
+  std::map<int64_t, Eigen::Isometry3d> pending_corrections_;
+  StageRecord slam_stage_;
+  std::vector<double> slam_ms_;
 };
 
 // Ground-truth scoring, fed by the simulation (every vehicle step) and the pipeline (every
@@ -754,7 +887,6 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
         std::lock_guard<std::mutex> lock(m);
         rt.depth.add(p.times.depth_done_ms);
         rt.odometry.add(p.times.odometry_done_ms);
-        if (p.times.slam_ms > 0) rt.slam.add(p.times.estimate_done_ms);
         latest_estimate = p.T_map_base.translation();
         command = follower.command(latest_estimate, yaw_of(p.T_map_base));
         command_t = p.t;
@@ -782,20 +914,26 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
     (void)setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 5);
     try {
       for (;;) {
-        Perception p;
+        // Everything queued at once: keyframes that piled up while this stage was busy are all
+        // integrated (their clouds belong in the map), then one plan answers them together.
+        std::deque<Perception> batch;
         Eigen::Vector3d start;
         size_t goal;
         {
           std::unique_lock<std::mutex> lock(m);
           cv.wait(lock, [&] { return stop || !map_queue.empty(); });
           if (stop) return;
-          p = std::move(map_queue.front());
-          map_queue.pop_front();
+          batch.swap(map_queue);
           start = latest_estimate;
           goal = goal_index;
         }
-        StageTimes times = p.times;
-        const auto plan = pipeline.map_and_plan(p, start, goal, &times);
+        Pipeline::MapUpdate update;
+        std::vector<StageTimes> times;
+        for (const Perception& p : batch) {
+          times.push_back(p.times);
+          pipeline.integrate(p, &update, &times.back());
+        }
+        const auto plan = pipeline.plan(update, start, goal, batch.back().t, &times.back());
         std::lock_guard<std::mutex> lock(m);
         if (plan.replanned) ++result.replans;
         if (plan.flyable) {
@@ -804,11 +942,13 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
         } else {
           follower.clear();
         }
-        times.end_to_end_ms = ms_since(p.stamp);
-        rt.mapping.add(times.mapping_done_ms);
-        rt.planning.add(times.end_to_end_ms);
-        result.steps.push_back(times);
-        ++rt.frames_processed;
+        for (size_t i = 0; i < batch.size(); ++i) {
+          times[i].end_to_end_ms = ms_since(batch[i].stamp);
+          rt.mapping.add(times[i].mapping_done_ms);
+          rt.planning.add(times[i].end_to_end_ms);
+          result.steps.push_back(times[i]);
+          ++rt.frames_processed;
+        }
       }
     } catch (...) {
       fail(std::current_exception());
@@ -887,7 +1027,11 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
   rt.map_dropped += static_cast<int>(map_queue.size());
   progress.finish();
   if (failure) std::rethrow_exception(failure);
+  pipeline.finish_slam();
+  pipeline.rethrow_slam_failure();
   pipeline.finish_mapping();
+  rt.slam = pipeline.slam_stage();
+  rt.slam_process_ms = pipeline.slam_ms();
   rt.frames_dropped = rt.camera_dropped + rt.map_dropped;
   rt.frames_expected = 1 + static_cast<int>(std::floor(result.flight_time_s * rate));
   const double expected = rt.frames_expected;
@@ -941,7 +1085,7 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
 
   const Eigen::Isometry3d T_map_start =
       Eigen::Translation3d(spec.start) * Eigen::AngleAxisd(spec.start_yaw, Eigen::Vector3d::UnitZ());
-  Pipeline pipeline(spec, world, calib, T_map_start, goals, /*blocking_rebuilds=*/!options.realtime);
+  Pipeline pipeline(spec, world, calib, T_map_start, goals, options.realtime);
   Scorer scorer(world, spec);
   if (options.realtime) run_realtime(spec, options, renderer, pipeline, goals, scorer, result);
   else run_lockstep(spec, options, renderer, pipeline, goals, scorer, result);

@@ -43,6 +43,9 @@ int run_one(const std::vector<std::string>& argv) {
   }
   MissionSpec spec = MissionSpec::load(args.positionals()[0]);
   if (width > 0) {
+    // Disparities scale with the image width (same field of view): keep the mission's depth range.
+    const double scale = static_cast<double>(width) / spec.image_width;
+    spec.max_disparity = std::max(16, 16 * static_cast<int>(std::ceil(spec.max_disparity * scale / 16.0)));
     spec.image_width = width;
     spec.image_height = height;
   }

@@ -129,7 +129,9 @@ struct RealtimeStats {
   /// >= 95 % of them, and the mapper/planner took >= 95 % of the frames offered to it.
   bool kept_up = false;
   double stale_hover_s = 0;    ///< seconds hovered because the newest estimate was too old
+  /// slam: on its own thread, image stamp -> map->odom published (keyframes only).
   StageRecord render, depth, odometry, slam, mapping, planning;
+  std::vector<double> slam_process_ms;  ///< GraphSlam::process per keyframe (its own thread), ms
 };
 
 struct MissionResult {
