@@ -104,6 +104,7 @@ std::optional<PathCovariance> RelativePoseUncertainty::between(const PoseGraph& 
     }
     const Matrix6d A = adjoint(T_step.inverse());
     out.covariance = A * out.covariance * A.transpose() + S_step;
+    out.T_from_to = out.T_from_to * T_step;
     ++out.edges;
     if (e.type == EdgeType::kLoop) ++out.loop_edges;
     out.odometry_length_m += odometry_length(it->edge);
@@ -126,8 +127,7 @@ ConsistencyCheck check_loop_consistency(const PoseGraph& graph, int from, int to
   Matrix6d drift = Matrix6d::Zero();
   drift.diagonal() << st * st, st * st, st * st, sr * sr, sr * sr, sr * sr;
   c.path.covariance += drift;
-  const Eigen::Isometry3d predicted = graph.pose(from).inverse() * graph.pose(to);
-  const Eigen::Isometry3d D = predicted.inverse() * T_from_to;
+  const Eigen::Isometry3d D = path->T_from_to.inverse() * T_from_to;
   const Eigen::AngleAxisd aa(D.linear());
   c.error << D.translation(), aa.angle() * aa.axis();
   const Matrix6d S = c.path.covariance + measurement_covariance;

@@ -181,6 +181,19 @@ TEST(LoopConsistency, GateAcceptsAgreementAndRejectsAShiftedPlace) {
   EXPECT_GT(bad.chi2, 100.0);
 }
 
+TEST(LoopConsistency, PredictionComesFromThePathNotFromUnoptimisedPoses) {
+  // The poses of a graph that has not been optimised since its last loop edge disagree with its
+  // edges; the prediction must follow the edges (what a later optimisation would converge to).
+  PoseGraph g = chain(30, pose(0.4, 0, 0, 0, 0, 0.02));
+  const Eigen::Isometry3d truth = g.pose(0).inverse() * g.pose(30);
+  g.set_pose(30, g.pose(30) * pose(3.0, 0, 0, 0, 0, 0));
+  RelativePoseUncertainty u;
+  const auto path = u.between(g, 0, 30);
+  ASSERT_TRUE(path);
+  EXPECT_LT((path->T_from_to.matrix() - truth.matrix()).norm(), 1e-9);
+  EXPECT_TRUE(check_loop_consistency(g, 0, 30, truth, Matrix6d::Identity() * 1e-4, {}, u).consistent);
+}
+
 TEST(LoopConsistency, DriftWidensTheGateWithTheOdometryLength) {
   const Eigen::Isometry3d step = pose(0.5, 0, 0, 0, 0, 0.01);
   RelativePoseUncertainty u;

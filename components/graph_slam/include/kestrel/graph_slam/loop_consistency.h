@@ -39,8 +39,11 @@ struct ConsistencyGateOptions {
   double drift_rotation_per_m = 0.05 * M_PI / 180.0;  ///< rad per m
 };
 
-/// Covariance of a relative pose predicted by the graph.
+/// A relative pose predicted by the graph: the edge measurements composed along one path, and
+/// the covariance compounded along the same path (so the two are consistent whether or not the
+/// graph has been optimised since its last edges were added).
 struct PathCovariance {
+  Eigen::Isometry3d T_from_to = Eigen::Isometry3d::Identity();  ///< composed edge measurements
   Matrix6d covariance = Matrix6d::Zero();  ///< right perturbation, see the file comment
   int edges = 0;                           ///< edges on the path
   int loop_edges = 0;                      ///< of which loop edges
@@ -82,8 +85,10 @@ class RelativePoseUncertainty {
 };
 
 /// Mahalanobis test of a measured T_from_to (covariance `measurement_covariance`, same
-/// convention) against the graph's current poses T_map_from^-1 T_map_to; the path covariance is
-/// widened by the drift terms of `options` times the path's odometry length.
+/// convention) against the path prediction of RelativePoseUncertainty::between. Why the path and
+/// not the optimised poses T_map_from^-1 T_map_to: the poses are only consistent with the loop
+/// edges after an optimisation (optimize_on_loop may be off), the path composition always is.
+/// The path covariance is widened by the drift terms of `options` times its odometry length.
 ConsistencyCheck check_loop_consistency(const PoseGraph& graph, int from, int to, const Eigen::Isometry3d& T_from_to,
                                         const Matrix6d& measurement_covariance, const ConsistencyGateOptions& options,
                                         RelativePoseUncertainty& uncertainty);
