@@ -13,9 +13,10 @@ if ! [[ "$minutes" =~ ^[0-9]+([.][0-9]+)?$ ]]; then
   echo "soak.sh: minutes must be a positive number, got '$minutes'" >&2
   exit 2
 fi
-# ctest's TIMEOUT for soak_test is 1500 s: warm start plus at most 20 minutes of soak.
-if awk -v m="$minutes" 'BEGIN { exit !(m <= 0 || m > 20) }'; then
-  echo "soak.sh: minutes must be in (0, 20], got $minutes" >&2
+# tests/soak/launch/soak_mission.yaml has legs for 12 minutes of soak plus start-up (the test
+# rejects more too).
+if awk -v m="$minutes" 'BEGIN { exit !(m <= 0 || m > 12) }'; then
+  echo "soak.sh: minutes must be in (0, 12], got $minutes" >&2
   exit 2
 fi
 cd "$(dirname "$0")/.."

@@ -1,5 +1,5 @@
 # Real-time soak of the mission with the vehicle flying (issue 11 item 4). Ten minutes by default
-# ($KESTREL_SOAK_MINUTES, max 20), so `long` and `soak`: run it with tools/soak.sh [minutes].
+# ($KESTREL_SOAK_MINUTES, max 12: the legs of launch/soak_mission.yaml), so `long` and `soak`: run it with tools/soak.sh [minutes].
 if(NOT (TARGET kestrel_stereo_sim_component AND TARGET kestrel_stereo_depth_component AND
         TARGET kestrel_stereo_odometry_component AND TARGET kestrel_octomap_mapper_component AND
         TARGET kestrel_dstar_planner_component AND TARGET kestrel_mission_component))

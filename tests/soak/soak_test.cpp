@@ -62,6 +62,8 @@ constexpr double kRssPeriodS = 2.0;
 // The vehicle cruises at 1 m/s; less than this per minute means it hovered most of the minute
 // (watchdog) or stopped (out of legs, mission ended).
 constexpr double kMinFlownPerMinuteM = 10.0;
+// soak_mission.yaml has legs for ~12.8 minutes of flight, start-up included.
+constexpr double kMaxMinutes = 12.0;
 
 const char* const kLaunch = "tests/soak/launch/soak_pipeline.yaml";
 const char* const kMission = "tests/soak/launch/soak_mission.yaml";
@@ -368,7 +370,7 @@ int collisions(const std::vector<Position>& trajectory, const sim::World& world,
 
 TEST(Soak, RealTimeMissionKeepsMemoryLatencyAndReliableTopicsSteady) {
   if (!std::ifstream(kLaunch) || !std::ifstream(kMission)) GTEST_SKIP() << "run from the repository root";
-  const double minutes = env_seconds_or_minutes("KESTREL_SOAK_MINUTES", 10.0, 20.0);
+  const double minutes = env_seconds_or_minutes("KESTREL_SOAK_MINUTES", 10.0, kMaxMinutes);
   const double run_s = 60.0 * minutes;
   // The brief's warm-up: the first 2 minutes of a 10-minute run, i.e. 20 %.
   const double warmup_s = env_seconds_or_minutes("KESTREL_SOAK_WARMUP_S", 0.2 * run_s, run_s * 0.8);
@@ -428,8 +430,8 @@ TEST(Soak, RealTimeMissionKeepsMemoryLatencyAndReliableTopicsSteady) {
     }
     if (t >= next_progress) {
       std::lock_guard<std::mutex> lock(watch.mutex_);
-      std::printf("[ soak ] %.0f s: %zu frames, %zu goals reached\n", t - t0, watch.frames_.size(),
-                  watch.goals_.size() - 1);
+      std::printf("[ soak ] %.0f s: %zu frames, %zu goals sent by vehicle_sim\n", t - t0, watch.frames_.size(),
+                  watch.goals_.size());
       std::fflush(stdout);
       next_progress += 60;
     }
