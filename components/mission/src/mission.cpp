@@ -161,6 +161,11 @@ void draw_timing_plot(const std::vector<StageTimes>& steps, const std::string& p
   cv::imwrite(path, img);
 }
 
+double process_cpu_s(const rusage& u) {
+  return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
 double percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
@@ -1071,6 +1076,9 @@ void write_outputs(const MissionSpec& spec, const MissionResult& result, const o
 
 MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
   const auto wall0 = Clock::now();
+  rusage usage0{};
+  getrusage(RUSAGE_SELF, &usage0);
+  const double cpu0 = process_cpu_s(usage0);
   MissionResult result;
   const sim::World world = sim::World::load(spec.world);
   const StereoCalibration calib = sim::default_sim_calibration(spec.image_width, spec.image_height,
@@ -1100,8 +1108,8 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
 
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);
-  result.cpu_time_s = usage.ru_utime.tv_sec + usage.ru_stime.tv_sec +
-                      1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
+  result.cpu_time_s = process_cpu_s(usage) - cpu0;  // this mission only (a suite flies several in one process)
+  // The kernel keeps one high-water mark per process: in a suite, the largest mission so far.
   result.peak_rss_mb = static_cast<double>(usage.ru_maxrss) / 1024.0;
   result.wall_time_s = std::chrono::duration<double>(Clock::now() - wall0).count();
   if (!options.out_dir.empty()) write_outputs(spec, result, pipeline.mapper(), options.out_dir);
