@@ -67,14 +67,6 @@ Eigen::Isometry3d from_rt(const cv::Vec3d& rvec, const cv::Vec3d& tvec) {
   return T;
 }
 
-// Minimal 6-vector (translation, rotation vector) of A^-1 B.
-Vector6d box_minus(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B) {
-  const Eigen::Isometry3d D = A.inverse() * B;
-  const Eigen::AngleAxisd aa(D.linear());
-  Vector6d v;
-  v << D.translation(), aa.angle() * aa.axis();
-  return v;
-}
 
 // Covariance over (x, y, z, rotX, rotY, rotZ) of the base-frame loop transform from the PnP
 // solution: sigma^2 (J^T J)^-1 in (rvec, tvec) space, with sigma^2 the inlier residual variance

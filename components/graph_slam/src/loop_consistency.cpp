@@ -25,6 +25,14 @@ struct Step {
 
 }  // namespace
 
+Vector6d box_minus(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B) {
+  const Eigen::Isometry3d D = A.inverse() * B;
+  const Eigen::AngleAxisd aa(D.linear());
+  Vector6d v;
+  v << D.translation(), aa.angle() * aa.axis();
+  return v;
+}
+
 Matrix6d adjoint(const Eigen::Isometry3d& T) {
   const Eigen::Matrix3d R = T.linear();
   Matrix6d A = Matrix6d::Zero();
@@ -127,9 +135,7 @@ ConsistencyCheck check_loop_consistency(const PoseGraph& graph, int from, int to
   Matrix6d drift = Matrix6d::Zero();
   drift.diagonal() << st * st, st * st, st * st, sr * sr, sr * sr, sr * sr;
   c.path.covariance += drift;
-  const Eigen::Isometry3d D = path->T_from_to.inverse() * T_from_to;
-  const Eigen::AngleAxisd aa(D.linear());
-  c.error << D.translation(), aa.angle() * aa.axis();
+  c.error = box_minus(path->T_from_to, T_from_to);
   const Matrix6d S = c.path.covariance + measurement_covariance;
   const Eigen::LDLT<Matrix6d> ldlt(S);
   if (ldlt.info() != Eigen::Success || !S.allFinite()) {

@@ -30,14 +30,6 @@ Eigen::Isometry3d perturbation(const Vector6d& d) {
   return T;
 }
 
-Vector6d minus(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B) {
-  const Eigen::Isometry3d D = A.inverse() * B;
-  const Eigen::AngleAxisd aa(D.linear());
-  Vector6d v;
-  v << D.translation(), aa.angle() * aa.axis();
-  return v;
-}
-
 Matrix6d edge_covariance() {
   Matrix6d c = Matrix6d::Zero();
   c.diagonal() << 0.02 * 0.02, 0.01 * 0.01, 0.015 * 0.015, 0.004 * 0.004, 0.003 * 0.003, 0.006 * 0.006;
@@ -77,7 +69,7 @@ TEST(LoopConsistency, AdjointMovesARightPerturbationToTheLeft) {
   Vector6d d;
   d << 1e-5, -2e-5, 3e-5, 2e-5, 1e-5, -1e-5;
   // T exp(d) = exp(Ad(T) d) T to first order.
-  const Vector6d left = minus(Eigen::Isometry3d::Identity(), T * perturbation(d) * T.inverse());
+  const Vector6d left = box_minus(Eigen::Isometry3d::Identity(), T * perturbation(d) * T.inverse());
   EXPECT_LT((left - adjoint(T) * d).norm(), 1e-9);
 }
 
@@ -110,7 +102,7 @@ TEST(LoopConsistency, CompoundedCovarianceMatchesMonteCarlo) {
       const Eigen::Isometry3d measured = e.T_from_to * perturbation(L * z);
       T = T * (e.from < e.to ? measured : measured.inverse());
     }
-    const Vector6d d = minus(nominal, T);
+    const Vector6d d = box_minus(nominal, T);
     sample_cov += d * d.transpose() / samples;
   }
   // Standard error of a variance estimate over 4000 samples ~ 2.2 %; allow 10 % per diagonal.

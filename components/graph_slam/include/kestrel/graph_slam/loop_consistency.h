@@ -59,6 +59,10 @@ struct ConsistencyCheck {
   PathCovariance path;  ///< covariance including the drift terms
 };
 
+/// Right-perturbation difference of two poses: the 6-vector (translation [m], rotation vector
+/// [rad]) of A^-1 B, i.e. B = A * [R(phi), rho] (the convention of the file comment).
+Vector6d box_minus(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B);
+
 /// Adjoint of T over (translation, rotation) under the right-perturbation convention:
 /// T [R(phi), rho] T^-1 = [R(Ad_rot), Ad_trans] to first order, with (rho', phi') = Ad(T) (rho, phi).
 Matrix6d adjoint(const Eigen::Isometry3d& T);
