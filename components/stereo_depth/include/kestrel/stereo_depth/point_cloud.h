@@ -33,7 +33,10 @@ struct PointCloudOptions {
   /// Exclusive upper bound (px) of the disparities the matcher searched; 0 = unknown (StereoDepth
   /// fills in DisparityOptions::max_disparity). Left of this column the search was cut by the image
   /// border (a disparity d needs column u - d >= 0), so surfaces closer than f B / u were invisible
-  /// there: an invalid pixel at u < search_max_disparity proves nothing free and gives no ray.
+  /// there and an invalid pixel at u < search_max_disparity says nothing about them. Its window
+  /// therefore reaches right to column search_max_disparity + free_ray_window_px, where the full
+  /// search range applies: a surface matched there bounds its ray. Only when that wider window is
+  /// invalid too is the ray free to max_range_m (the same textureless-region assumption as above).
   int search_max_disparity = 0;
 };
 
