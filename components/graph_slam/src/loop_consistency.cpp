@@ -129,7 +129,10 @@ ConsistencyCheck check_loop_consistency(const PoseGraph& graph, int from, int to
   if (!path) return c;
   c.applicable = true;
   c.path = *path;
-  // Isotropic, so the frame it is expressed in does not matter.
+  // Isotropic, so a rotation into another frame leaves it unchanged. Added at the end of the path,
+  // not compounded: the translation a correlated heading drift induces through the lever arm
+  // (b * sum of edge length x distance to the end, ~5 m for 0.05 deg/m on a 180 m, 50 x 40 m loop)
+  // is not modelled, only drift_translation_per_m bounds the position error.
   const double st = options.drift_translation_per_m * path->odometry_length_m;
   const double sr = options.drift_rotation_per_m * path->odometry_length_m;
   Matrix6d drift = Matrix6d::Zero();

@@ -36,6 +36,9 @@ struct ConsistencyGateOptions {
   /// deg/m); a property of the VO, not of a world. Measured without it on loop_course: correct
   /// revisits 0.6 m / 1.3 deg off after 180 m had chi2 30-40 (VO covariance alone: 0.19 m).
   double drift_translation_per_m = 0.005;      ///< m per m
+  /// Rotation drift only widens the rotation part of the gate (added in the end frame, no lever
+  /// arm into translation; see check_loop_consistency), so it may be loose: measured on loop_course,
+  /// 1.3 deg after 180 m = 0.007 deg/m.
   double drift_rotation_per_m = 0.05 * M_PI / 180.0;  ///< rad per m
 };
 
