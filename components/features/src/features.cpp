@@ -117,6 +117,16 @@ FeatureExtractor& FeatureExtractor::operator=(FeatureExtractor&&) noexcept = def
 
 bool FeatureExtractor::binary() const { return impl_->binary; }
 
+double FeatureExtractor::surf_threshold() const {
+  return impl_->surf && !impl_->detector ? impl_->surf->options().hessian_threshold : 0.0;
+}
+
+void FeatureExtractor::set_surf_threshold(double threshold) {
+  if (!impl_->surf || impl_->detector)
+    throw std::logic_error("set_surf_threshold: detector '" + impl_->detector_name + "' is not SURF");
+  impl_->surf->set_hessian_threshold(threshold);
+}
+
 FeatureSet FeatureExtractor::process(const cv::Mat& image) {
   if (image.empty()) throw InputError("image", "pixels", "empty image");
   cv::Mat gray;
@@ -134,6 +144,7 @@ FeatureSet FeatureExtractor::process(const cv::Mat& image) {
   } else {
     keypoints = impl_->surf->detect(gray);
   }
+  last_detected_ = int(keypoints.size());
   // Spread (bucketing) then keep the strongest.
   std::vector<int> keep = bucket_keypoints(keypoints, gray.size(), options_.bucketing);
   if (options_.max_features > 0 && int(keep.size()) > options_.max_features) {

@@ -400,6 +400,11 @@ Surf::Surf(SurfOptions options) : options_(options) {
                                 "initial_step 1..8, threads >= 1 required");
 }
 
+void Surf::set_hessian_threshold(double threshold) {
+  if (!(threshold >= 0)) throw std::invalid_argument("Surf::set_hessian_threshold: threshold must be >= 0");
+  options_.hessian_threshold = threshold;
+}
+
 void Surf::prepare(const cv::Mat& gray) {
   if (gray.empty()) throw InputError("image", "pixels", "empty image");
   if (gray.type() != CV_8UC1) throw InputError("image", "type", "SURF needs an 8-bit single-channel image");

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <unordered_set>
+#include <algorithm>
 
 #include "kestrel/common/error.h"
 
@@ -98,6 +99,9 @@ void StereoOdometryOptions::validate() const {
   need(keyframe_translation_m > 0, "keyframe_translation_m");
   need(keyframe_rotation_rad > 0, "keyframe_rotation_rad");
   need(keyframe_min_overlap >= 0 && keyframe_min_overlap <= 1, "keyframe_min_overlap");
+  need(reference_focal_px >= 0, "reference_focal_px");
+  need(target_detections >= 0, "target_detections");
+  need(min_threshold_fraction > 0 && min_threshold_fraction <= 1, "min_threshold_fraction");
   need(T_base_camera.matrix().allFinite() && initial_pose.matrix().allFinite(), "T_base_camera/initial_pose");
 }
 
@@ -117,9 +121,25 @@ struct StereoOdometry::Frame {
   std::vector<int64_t> track_ids;
 };
 
+namespace {
+/// Scales the content-sized pixel options to the camera (see reference_focal_px).
+StereoOdometryOptions scaled_to_camera(StereoOdometryOptions o, const StereoCalibration& calibration) {
+  o.validate();
+  if (o.reference_focal_px > 0 && calibration.fx > 0) {
+    const double s = calibration.fx / o.reference_focal_px;
+    o.search_radius_px *= s;
+    o.circle_radius_px = std::max(1.5, o.circle_radius_px * s);
+    o.estimator.inlier_threshold_px = std::max(0.5, o.estimator.inlier_threshold_px * s);
+    if (o.features.bucketing.cell_size_px > 0)
+      o.features.bucketing.cell_size_px = std::max(8, int(std::lround(o.features.bucketing.cell_size_px * s)));
+  }
+  return o;
+}
+}  // namespace
+
 StereoOdometry::StereoOdometry(const StereoCalibration& calibration, StereoOdometryOptions options)
     : calibration_(calibration),
-      options_((options.validate(), options)),
+      options_(scaled_to_camera(std::move(options), calibration)),
       extractor_(options_.features),
       estimator_(options_.estimator),
       kalman_(options_.kalman),
@@ -128,9 +148,20 @@ StereoOdometry::StereoOdometry(const StereoCalibration& calibration, StereoOdome
       !std::isfinite(calibration.cx) || !std::isfinite(calibration.cy))
     throw InputError("calibration", "fx/fy/baseline", "rectified calibration needs fx, fy, baseline > 0");
   camera_ = {calibration.fx, calibration.fy, calibration.cx, calibration.cy, calibration.baseline_m};
+  base_threshold_ = extractor_.surf_threshold();
 }
 
 StereoOdometry::~StereoOdometry() = default;
+
+void StereoOdometry::adapt_threshold(double detections_per_image) {
+  if (options_.target_detections <= 0 || base_threshold_ <= 0) return;
+  // Detections fall roughly in proportion to the threshold over the useful range; a damped
+  // multiplicative step keeps the loop stable when a single frame is unusual (a blank view).
+  const double ratio = std::clamp(detections_per_image / options_.target_detections, 0.5, 2.0);
+  const double next = std::clamp(extractor_.surf_threshold() * ratio,
+                                 base_threshold_ * options_.min_threshold_fraction, base_threshold_);
+  extractor_.set_surf_threshold(next);
+}
 
 void StereoOdometry::reset() {
   previous_.reset();
@@ -206,11 +237,15 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
   features::FeatureSet fl = extractor_.process(left);
   r.timings.detect_ms += extractor_.last_timings().detect_ms;
   r.timings.describe_ms += extractor_.last_timings().describe_ms;
+  const int detected_left = extractor_.last_detected();
   features::FeatureSet fr = extractor_.process(right);
   r.timings.detect_ms += extractor_.last_timings().detect_ms;
   r.timings.describe_ms += extractor_.last_timings().describe_ms;
   r.features_left = int(fl.size());
   r.features_right = int(fr.size());
+  r.detected_left = detected_left;
+  r.detector_threshold = extractor_.surf_threshold();
+  adapt_threshold(0.5 * (detected_left + extractor_.last_detected()));
 
   // ---- stereo matching + triangulation
   auto t0 = Clock::now();

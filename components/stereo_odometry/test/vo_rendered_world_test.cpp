@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 
 #include "kestrel/stereo_odometry/stereo_odometry.h"
+#include "kestrel/stereo_odometry/trajectory_metrics.h"
 #include "kestrel/stereo_sim/renderer.h"
 #include "kestrel/stereo_sim/trajectory.h"
 #include "kestrel/stereo_sim/world.h"
@@ -54,6 +56,48 @@ TEST(VoRenderedWorld, YawRateReversalsLikeTheMissionVehicleKeepTracking) {
   EXPECT_EQ(lost, 0);
   EXPECT_LT(yaw_error_deg, 1.0);
   EXPECT_LT(position_error, 0.05);
+}
+
+// The real-time mission renders at 320x240 (fx = 210). With the detector threshold and the pixel
+// windows tuned at 640x480, the VO found ~180 instead of 800 features per image there and drifted
+// 5x more on experiment1 (1.4 % vs 0.28 % over 5 m segments; the lockstep mission failed with
+// ATE 3.3 m). Rendered here: experiment1's whole 69 s (84 m) VO trajectory at 320x240; issue 5's
+// bound for rendered sequences is < 1 % of the distance travelled.
+double relative_error_at_320x240(const so::StereoOdometryOptions& options, double* median_percent) {
+  const sim::World world = sim::World::load(sim::resolve_world_path("experiment1"));
+  const kestrel::StereoCalibration calib = sim::default_sim_calibration(320, 240);
+  sim::RenderOptions ro;
+  ro.threads = 1;
+  sim::StereoRenderer renderer(world, calib, ro);
+  so::StereoOdometry vo(calib, options);
+  const sim::ScriptedTrajectory traj(sim::load_trajectory_file("config/trajectories/vo_experiment1.yaml"));
+  const kestrel::Trajectory gt = traj.sample(10.0);
+  kestrel::Trajectory est;
+  int lost = 0;
+  for (const auto& g : gt) {
+    const sim::StereoFrame f = renderer.render(g.T_world_body, g.t);
+    const so::OdometryResult r = vo.process(g.t, f.left, f.right);
+    lost += r.status != so::TrackingStatus::kOk;
+    est.push_back({g.t, r.T_odom_base});
+  }
+  EXPECT_EQ(lost, 0);
+  const so::RelativeErrorResult rel = so::relative_translation_error(est, gt, 5.0);
+  EXPECT_GT(rel.segments, 600u);
+  *median_percent = rel.median_percent;
+  return rel.mean_percent;
+}
+
+TEST(VoRenderedWorld, Experiment1At320x240DriftsLessThanOnePercent) {
+  double median = 0;
+  so::StereoOdometryOptions options;
+  if (const char* old = std::getenv("KESTREL_VO_UNSCALED"); old && *old == '1') {
+    options.reference_focal_px = 0;  // the 640x480-tuned pixel sizes, to show this test fails with them
+    options.target_detections = 0;
+  }
+  const double mean = relative_error_at_320x240(options, &median);
+  std::printf("320x240 experiment1: RTE over 5 m mean %.3f %%, median %.3f %%\n", mean, median);
+  EXPECT_LT(mean, 1.0);
+  EXPECT_LT(median, 1.0);
 }
 
 }  // namespace

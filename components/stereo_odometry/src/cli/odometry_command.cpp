@@ -41,6 +41,11 @@ vo::StereoOdometryOptions options_from_args(kestrel::cli::Args& args) {
   o.features.method = args.get("features", o.features.method);
   o.features.max_features = int(args.get_int("max-features", o.features.max_features));
   o.min_inliers = int(args.get_int("min-inliers", o.min_inliers));
+  o.target_detections = int(args.get_int("target-detections", o.target_detections));
+  o.reference_focal_px = args.get_double("reference-focal", o.reference_focal_px);
+  o.features.surf.initial_step = int(args.get_int("surf-step", o.features.surf.initial_step));
+  o.estimator.inlier_threshold_px = args.get_double("inlier-px", o.estimator.inlier_threshold_px);
+  o.search_radius_px = args.get_double("search-radius", o.search_radius_px);
   try {
     o.validate();
     kf::FeatureExtractor probe(o.features);
@@ -107,7 +112,8 @@ int run_odometry(const std::vector<std::string>& argv) {
     stats.open(stats_path);
     if (!stats) throw kestrel::InputError(stats_path, "file", "cannot write");
     stats << "t,status,keyframe,features_left,features_right,stereo_matches,temporal_matches,inliers,rms_px,"
-             "detect_ms,describe_ms,match_ms,estimate_ms,total_ms,x,y,z,vx,vy,vz,wx,wy,wz\n";
+             "detect_ms,describe_ms,match_ms,estimate_ms,total_ms,x,y,z,vx,vy,vz,wx,wy,wz,detected_left,"
+             "surf_threshold\n";
   }
   int resets = 0, lost = 0, keyframes = 0, retried = 0;
   std::vector<double> vo_ms;
@@ -126,11 +132,12 @@ int run_odometry(const std::vector<std::string>& argv) {
       const auto p = r.T_odom_base.translation();
       char buf[512];
       std::snprintf(buf, sizeof buf,
-                    "%.9f,%s,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f\n",
+                    "%.9f,%s,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%d,%.3g\n",
                     f.t, vo::to_string(r.status), int(r.is_keyframe), r.features_left, r.features_right,
                     r.stereo_matches, r.temporal_matches, r.inliers, r.rms_px, r.timings.detect_ms,
                     r.timings.describe_ms, r.timings.match_ms, r.timings.estimate_ms, r.timings.total_ms, p.x(), p.y(),
-                    p.z(), r.twist[0], r.twist[1], r.twist[2], r.twist[3], r.twist[4], r.twist[5]);
+                    p.z(), r.twist[0], r.twist[1], r.twist[2], r.twist[3], r.twist[4], r.twist[5],
+                    r.detected_left, r.detector_threshold);
       stats << buf;
     }
     if (!json && r.status != vo::TrackingStatus::kOk)
@@ -294,6 +301,10 @@ KESTREL_REGISTER_COMMAND(
     "kestrel odometry run --dataset DIR [--format euroc|kitti] [--features usurf|surf|orb|...]\n"
     "                     --out est.tum [--stats stats.csv] [--groundtruth gt.tum] [--frames N]\n"
     "                     [--segment 5] [--max-features N] [--min-inliers N] [--camera-base] [--json]\n"
+    "                     [--target-detections 800] [--reference-focal 420] [--surf-step 2] [--inlier-px 2] [--search-radius 80]\n"
+    "--target-detections: adaptive SURF threshold target per image (0 = fixed threshold);\n"
+    "--reference-focal: focal length (px) the pixel sizes (windows, inlier threshold) are given for,\n"
+    "scaled by fx / reference (0 = as given).\n"
     "Raw EuRoC images are rectified from sensor.yaml. Output poses are T_odom_base in TUM format;\n"
     "for EuRoC base = the EuRoC body (IMU) frame unless --camera-base (default optical->body axes).\n"
     "--groundtruth (TUM) adds ATE (SE(3) Umeyama) and the relative translation error over --segment m\n"

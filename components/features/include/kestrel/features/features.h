@@ -76,6 +76,14 @@ class FeatureExtractor {
   /// kestrel::InputError (source "image") for empty images or other types.
   FeatureSet process(const cv::Mat& image);
   const ExtractionTimings& last_timings() const { return timings_; }
+  /// Keypoints the detector found in the last image, before bucketing and max_features.
+  int last_detected() const { return last_detected_; }
+  /// Detector threshold of the surf family (Hessian determinant, intensities in [0,1]), so a
+  /// caller can adapt it to the scene; 0 for other detectors.
+  double surf_threshold() const;
+  /// Sets it for the next process(). Throws std::logic_error for a non-SURF detector and
+  /// std::invalid_argument for a negative threshold.
+  void set_surf_threshold(double threshold);
   const FeatureOptions& options() const { return options_; }
   bool binary() const;
 
@@ -83,6 +91,7 @@ class FeatureExtractor {
   struct Impl;
   FeatureOptions options_;
   ExtractionTimings timings_;
+  int last_detected_ = 0;
   std::unique_ptr<Impl> impl_;
 };
 

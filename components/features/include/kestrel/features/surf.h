@@ -47,6 +47,9 @@ class Surf {
  public:
   explicit Surf(SurfOptions options = {});
   const SurfOptions& options() const { return options_; }
+  /// Changes the detector threshold for the next detect() (same units as
+  /// SurfOptions::hessian_threshold). Throws std::invalid_argument when negative or NaN.
+  void set_hessian_threshold(double threshold);
 
   /// Detects interest points on an 8-bit single-channel image. Throws kestrel::InputError
   /// for an empty or non-CV_8UC1 image.

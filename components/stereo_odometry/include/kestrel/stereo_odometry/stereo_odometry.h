@@ -47,6 +47,21 @@ struct StereoOdometryOptions {
   features::MatchOptions temporal;       ///< ratio 0.6 / mutual for L_{t-1} -> L_t
   double search_radius_px = 80;          ///< window around the motion-prior prediction
   double circle_radius_px = 6;           ///< R_t -> R_{t-1} must land on the partner within this
+  /// The pixel sizes below are given for a camera with this focal length (px) and are scaled
+  /// by fx / reference_focal_px, so they mean the same angle at any resolution:
+  /// search_radius_px, circle_radius_px (>= 1.5 px), features.bucketing.cell_size_px (>= 8,
+  /// same number of cells) and estimator.inlier_threshold_px (>= 0.5 px). The inlier
+  /// threshold matters most: at 320x240 (fx 210) a 2 px gate admitted matches 4 px-at-640
+  /// wrong and the VO drifted 5x more (docs/odometry.md). stereo.max_dy is a rectification
+  /// tolerance and is not scaled. 0 uses every value as given.
+  double reference_focal_px = 420;
+  /// Adaptive SURF threshold: after each frame the Hessian threshold is multiplied by
+  /// (detections per image / target_detections), limited to x0.5..x2 per frame and to
+  /// [features.surf.hessian_threshold * min_threshold_fraction, features.surf.hessian_threshold],
+  /// so a low-resolution or low-texture image still gives the bucketing enough candidates,
+  /// while an image that already gives the target keeps the configured threshold. 0 = off.
+  int target_detections = 800;
+  double min_threshold_fraction = 1.0 / 16;
   double circle_ratio = 0.9;             ///< ratio test of the circular R_t -> R_{t-1} match
   double min_depth_m = 0.2, max_depth_m = 40;  ///< triangulated points outside are dropped
   MotionEstimatorOptions estimator;
@@ -98,6 +113,8 @@ struct OdometryResult {
   int features_left = 0, features_right = 0, stereo_matches = 0, temporal_matches = 0;
   int inliers = 0;
   double rms_px = 0;
+  int detected_left = 0;          ///< detector output before bucketing / max_features
+  double detector_threshold = 0;  ///< SURF Hessian threshold used for this frame (0: not SURF)
   OdometryTimings timings;
 };
 
@@ -138,6 +155,8 @@ class StereoOdometry {
   /// Temporal matching of `frame` against previous_ in a window of `radius` px around the
   /// projection through `prior`, the circular check, and RANSAC + LM. Adds to timings'
   /// match/estimate; returns the number of circular matches.
+  /// Moves the SURF threshold towards options_.target_detections (see there).
+  void adapt_threshold(double detections_per_image);
   size_t track(const Frame& frame, const Eigen::Isometry3d& prior, double radius,
                std::vector<std::pair<int, int>>* pairs, MotionEstimate* est, OdometryTimings* timings);
   StereoCamera camera_;
@@ -157,6 +176,7 @@ class StereoOdometry {
   int64_t next_keyframe_id_ = 0;
   int consecutive_lost_ = 0;
   int keyframe_reference_tracks_ = -1;  // keyframe tracks confirmed by the next frame
+  double base_threshold_ = 0;  // configured SURF threshold, upper limit of the adaptation
 };
 
 }  // namespace kestrel::stereo_odometry
