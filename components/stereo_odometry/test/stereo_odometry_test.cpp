@@ -215,3 +215,67 @@ TEST(TrajectoryMetrics, RelativeErrorOfAScaledTrajectory) {
   EXPECT_NEAR(r.mean_percent, 2.0, 1e-6);
   EXPECT_NEAR(so::relative_translation_error(gt, gt, 5.0).mean_percent, 0.0, 1e-12);
 }
+
+namespace {
+kestrel::StereoCalibration sim_like_calibration(int width, int height, double fx) {
+  kestrel::StereoCalibration c;
+  c.width = width;
+  c.height = height;
+  c.fx = c.fy = fx;
+  c.cx = 0.5 * (width - 1);
+  c.cy = 0.5 * (height - 1);
+  c.baseline_m = 0.23;
+  c.fill_rectified_projections();
+  return c;
+}
+}  // namespace
+
+// 320x240 at fx = 210 must use the same angular windows as 640x480 at fx = 420 (the 2 px inlier gate
+// at fx = 210 let the VO drift 5x more, docs/odometry.md).
+TEST(StereoOdometryOptions, PixelSizesScaleWithTheFocalLength) {
+  const so::StereoOdometryOptions defaults;
+  const so::StereoOdometry half(sim_like_calibration(320, 240, 210), defaults);
+  EXPECT_DOUBLE_EQ(half.options().estimator.inlier_threshold_px, 0.5 * defaults.estimator.inlier_threshold_px);
+  EXPECT_DOUBLE_EQ(half.options().search_radius_px, 0.5 * defaults.search_radius_px);
+  EXPECT_DOUBLE_EQ(half.options().circle_radius_px, 0.5 * defaults.circle_radius_px);
+  EXPECT_EQ(half.options().features.bucketing.cell_size_px, defaults.features.bucketing.cell_size_px / 2);
+  EXPECT_DOUBLE_EQ(half.options().stereo.max_dy, defaults.stereo.max_dy);  // rectification tolerance
+
+  const so::StereoOdometry full(sim_like_calibration(640, 480, 420), defaults);
+  EXPECT_DOUBLE_EQ(full.options().estimator.inlier_threshold_px, defaults.estimator.inlier_threshold_px);
+  EXPECT_DOUBLE_EQ(full.options().search_radius_px, defaults.search_radius_px);
+
+  so::StereoOdometryOptions as_given;
+  as_given.reference_focal_px = 0;
+  const so::StereoOdometry unscaled(sim_like_calibration(320, 240, 210), as_given);
+  EXPECT_DOUBLE_EQ(unscaled.options().estimator.inlier_threshold_px, defaults.estimator.inlier_threshold_px);
+
+  as_given.reference_focal_px = -1;
+  EXPECT_THROW(so::StereoOdometry(sim_like_calibration(320, 240, 210), as_given), std::invalid_argument);
+}
+
+// The adaptive SURF threshold drops on a sparse image (towards the floor) and never rises above the
+// configured threshold on a busy one.
+TEST(StereoOdometry, AdaptiveThresholdFollowsTheDetectionCount) {
+  const auto calib = sim_like_calibration(320, 240, 210);
+  so::StereoOdometry vo(calib);
+  const double base = vo.options().features.surf.hessian_threshold;
+  cv::Mat sparse(240, 320, CV_8UC1, cv::Scalar(128));
+  for (int k = 0; k < 12; ++k) cv::circle(sparse, {20 + 25 * k, 60 + 10 * (k % 3)}, 4, cv::Scalar(k % 2 ? 230 : 20), -1);
+  double last = 0;
+  for (int i = 0; i < 8; ++i) last = vo.process(0.1 * i, sparse, sparse).detector_threshold;
+  EXPECT_LT(last, 0.1 * base);
+  EXPECT_GE(last, base * vo.options().min_threshold_fraction * (1 - 1e-12));
+
+  // (At 320x240 SURF's step-2 sampling saturates near 370 detections, so the busy case is 640x480.)
+  cv::Mat busy(480, 640, CV_8UC1);
+  cv::RNG rng(7);
+  rng.fill(busy, cv::RNG::UNIFORM, 0, 256);
+  cv::GaussianBlur(busy, busy, cv::Size(0, 0), 1.2);
+  so::StereoOdometry vo2(sim_like_calibration(640, 480, 420));
+  for (int i = 0; i < 4; ++i) {
+    const auto r = vo2.process(0.1 * i, busy, busy);
+    EXPECT_GT(r.detected_left, vo2.options().target_detections);
+    EXPECT_DOUBLE_EQ(r.detector_threshold, base);
+  }
+}
