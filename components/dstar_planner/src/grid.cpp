@@ -160,24 +160,42 @@ void PlanningGrid::reallocate(const CellBox& nb) {
   near_.swap(near);
   bounds_ = nb;
   ++generation_;
-  // Occupied cells of the old box spill their inflation into the new cells.
+  // Occupied cells of the old box spill their inflation into the new cells. Only cells within
+  // the sphere radius of a face that actually moved can reach a new cell (on a face that stayed,
+  // everything beyond it is outside the new box too). Visiting just those slabs keeps a growth in
+  // one direction from rescanning, e.g., a whole ground slab lying along another face.
   if (!old.empty()) {
     int rc = 0;
     for (const Index3& o : sphere_) rc = std::max(rc, std::abs(o.x));
+    const int olo[3] = {old.lo.x, old.lo.y, old.lo.z}, nlo[3] = {nb.lo.x, nb.lo.y, nb.lo.z};
+    bool grown_lo[3], grown_hi[3];
+    for (int k = 0; k < 3; ++k) {
+      grown_lo[k] = nlo[k] < olo[k];
+      grown_hi[k] = nlo[k] + nb.size[k] > olo[k] + old.size[k];
+    }
+    auto near_grown = [&](int k, int v) {
+      return (grown_lo[k] && v - olo[k] <= rc) || (grown_hi[k] && olo[k] + old.size[k] - 1 - v <= rc);
+    };
+    auto spill = [&](int x, int y, int z) {
+      if (!occupied(id({x, y, z}))) return;
+      for (const Index3& o : sphere_) {
+        const Index3 t{x + o.x, y + o.y, z + o.z};
+        if (bounds_.contains(t) && !old.contains(t)) ++near_[id(t)];
+      }
+    };
+    const int x0 = old.lo.x, x1 = old.lo.x + old.size[0];  // [x0, x1)
+    // x sub-ranges next to grown x faces, merged so no cell is visited twice.
+    const int lo_end = grown_lo[0] ? std::min(x1, x0 + rc + 1) : x0;
+    const int hi_begin = grown_hi[0] ? std::max(lo_end, x1 - rc - 1) : x1;
     for (int z = old.lo.z; z < old.lo.z + old.size[2]; ++z)
-      for (int y = old.lo.y; y < old.lo.y + old.size[1]; ++y)
-        for (int x = old.lo.x; x < old.lo.x + old.size[0]; ++x) {
-          const bool near_border = x - old.lo.x <= rc || old.lo.x + old.size[0] - 1 - x <= rc ||
-                                   y - old.lo.y <= rc || old.lo.y + old.size[1] - 1 - y <= rc ||
-                                   z - old.lo.z <= rc || old.lo.z + old.size[2] - 1 - z <= rc;
-          if (!near_border) continue;
-          const Index3 c{x, y, z};
-          if (!occupied(id(c))) continue;
-          for (const Index3& o : sphere_) {
-            const Index3 t{x + o.x, y + o.y, z + o.z};
-            if (bounds_.contains(t) && !old.contains(t)) ++near_[id(t)];
-          }
+      for (int y = old.lo.y; y < old.lo.y + old.size[1]; ++y) {
+        if (near_grown(2, z) || near_grown(1, y)) {
+          for (int x = x0; x < x1; ++x) spill(x, y, z);
+          continue;
         }
+        for (int x = x0; x < lo_end; ++x) spill(x, y, z);
+        for (int x = hi_begin; x < x1; ++x) spill(x, y, z);
+      }
   }
   // New cells that are occupied by default (unknown_cost above the threshold) inflate everything.
   if (unknown > options_.occupied_threshold) {

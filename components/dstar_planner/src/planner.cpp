@@ -109,6 +109,16 @@ void Planner::update_start(const Eigen::Vector3d& position_map) {
   cover(position_map);
 }
 
+void Planner::reserve(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  check_finite(lo, "reserve.lo");
+  check_finite(hi, "reserve.hi");
+  if ((hi.array() < lo.array()).any()) throw InputError("planner", "reserve", "hi is below lo on some axis");
+  const Index3 a = impl_->grid.cell_of(lo), b = impl_->grid.cell_of(hi);
+  impl_->changed.clear();
+  impl_->grid.grow_to_include(CellBox{a, {b.x - a.x + 1, b.y - a.y + 1, b.z - a.z + 1}}, &impl_->changed);
+  impl_->search->update_cells(impl_->changed);
+}
+
 void Planner::apply_changes(const std::vector<CellChange>& changes) {
   impl_->changed.clear();
   impl_->grid.apply_changes(changes, &impl_->changed);

@@ -101,13 +101,19 @@ void DStarLiteT<Q>::sync_bounds() {
     const Index3 c{int(old_id % nx) + old.lo.x, int((old_id / nx) % ny) + old.lo.y, int(old_id / (nx * ny)) + old.lo.z};
     return uint32_t(grid_.id(c));
   };
-  for (size_t i = 0; i < old.count(); ++i) {
-    if (stamp_[i] != gen_) continue;
-    const size_t j = new_id(i);
-    g[j] = g_[i];
-    rhs[j] = rhs_[i];
-    stamp[j] = gen_;
-  }
+  // Row by row: the grid never shrinks, so each old x row is one contiguous run of the new
+  // arrays (no per-cell id -> coords division on a grid of millions of cells).
+  for (int z = old.lo.z; z < old.lo.z + old.size[2]; ++z)
+    for (int y = old.lo.y; y < old.lo.y + old.size[1]; ++y) {
+      const size_t i0 = (size_t(z - old.lo.z) * size_t(old.size[1]) + size_t(y - old.lo.y)) * size_t(old.size[0]);
+      const size_t j0 = grid_.id({old.lo.x, y, z});
+      for (size_t x = 0; x < size_t(old.size[0]); ++x) {
+        if (stamp_[i0 + x] != gen_) continue;
+        g[j0 + x] = g_[i0 + x];
+        rhs[j0 + x] = rhs_[i0 + x];
+        stamp[j0 + x] = gen_;
+      }
+    }
   if (old.empty()) queue_.resize(n); else queue_.remap([&](uint32_t i) { return new_id(i); }, n);
   g_.swap(g);
   rhs_.swap(rhs);
@@ -116,23 +122,30 @@ void DStarLiteT<Q>::sync_bounds() {
   edges_.sync();
   if (!has_goal_ || old.empty()) return;
   goal_id_ = grid_.id(goal_);
-  // New cells next to the old box may now have a finite rhs through the old border cells.
+  // New cells next to the old box may now have a finite rhs through the old border cells: the
+  // one-cell shell around the old box (rows inside it only have their two x ends on the shell).
+  auto seed = [&](const Index3& c) {
+    if (!nb.contains(c)) return;
+    const size_t i = grid_.id(c);
+    const double r = best_successor(i, c);
+    if (r < kInf) {
+      touch(i);
+      rhs_[i] = r;
+      update_vertex(i, c);
+    }
+  };
+  const int xa = old.lo.x - 1, xb = old.lo.x + old.size[0];
   for (int z = old.lo.z - 1; z <= old.lo.z + old.size[2]; ++z)
-    for (int y = old.lo.y - 1; y <= old.lo.y + old.size[1]; ++y)
-      for (int x = old.lo.x - 1; x <= old.lo.x + old.size[0]; ++x) {
-        const Index3 c{x, y, z};
-        if (old.contains(c) || !nb.contains(c)) continue;
-        if (x != old.lo.x - 1 && x != old.lo.x + old.size[0] && y != old.lo.y - 1 && y != old.lo.y + old.size[1] &&
-            z != old.lo.z - 1 && z != old.lo.z + old.size[2])
-          continue;
-        const size_t i = grid_.id(c);
-        const double r = best_successor(i, c);
-        if (r < kInf) {
-          touch(i);
-          rhs_[i] = r;
-          update_vertex(i, c);
-        }
+    for (int y = old.lo.y - 1; y <= old.lo.y + old.size[1]; ++y) {
+      const bool shell_row = z == old.lo.z - 1 || z == old.lo.z + old.size[2] || y == old.lo.y - 1 ||
+                             y == old.lo.y + old.size[1];
+      if (shell_row) {
+        for (int x = xa; x <= xb; ++x) seed({x, y, z});
+      } else {
+        seed({xa, y, z});
+        seed({xb, y, z});
       }
+    }
 }
 
 template <class Q>

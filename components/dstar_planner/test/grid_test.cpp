@@ -168,3 +168,39 @@ TEST(PlanningGrid, LoadsOctree) {
   wrong.updateNode(octomap::point3d(0, 0, 0), true);
   EXPECT_THROW(g.load_octree(wrong), kestrel::InputError);
 }
+
+// Growth rescans only the slabs next to the faces that moved: grow through each of the six faces
+// in turn (and then several at once) with occupied cells lining every face and corner of the old
+// box, so a missed or double-counted spill shows up against the from-scratch counters.
+TEST(PlanningGrid, GrowthThroughEachFaceKeepsCounters) {
+  const double radius = 0.8;  // 4 cells
+  std::mt19937 rng(7);
+  for (int face = 0; face < 7; ++face) {
+    PlanningGrid g(small_options(radius));
+    std::vector<CellChange> wall;
+    std::uniform_int_distribution<int> u(0, 11);
+    for (int i = 0; i < 300; ++i) wall.push_back({{u(rng), u(rng), u(rng)}, 1.f});
+    for (int a = 0; a <= 11; a += 11)
+      for (int b = 0; b <= 11; b += 11)
+        for (int c = 0; c <= 11; c += 11) wall.push_back({{a, b, c}, 1.f});
+    g.apply_changes(wall);
+    const kp::CellBox before = g.bounds();
+    expect_inflation_consistent(g);
+    const int lo[3] = {before.lo.x, before.lo.y, before.lo.z};
+    Index3 far{5, 5, 5};
+    int* f[3] = {&far.x, &far.y, &far.z};
+    if (face < 6) {
+      const int k = face / 2;
+      *f[k] = face % 2 == 0 ? lo[k] - 3 : lo[k] + before.size[k] + 2;
+    } else {
+      far = {before.lo.x - 2, before.lo.y + before.size[1] + 1, before.lo.z - 1};
+    }
+    std::vector<Index3> changed;
+    g.apply_changes({{far, 0.2f}}, &changed);  // free cell: the growth alone must keep counters right
+    ASSERT_NE(g.bounds(), before) << "face " << face;
+    expect_inflation_consistent(g);
+    for (size_t i = 0; i < g.num_cells(); ++i)
+      ASSERT_EQ(g.blocked(i), kestrel::planning::testing::brute_force_blocked(g, g.coords(i)))
+          << "face " << face << " cell " << i;
+  }
+}

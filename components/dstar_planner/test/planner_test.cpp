@@ -224,3 +224,25 @@ TEST(OctreeIo, CorruptAndTruncatedFilesAreInputErrors) {
   EXPECT_NO_THROW(kp::read_octree_file(real));
   for (const auto& p : {empty, junk, cut, txt}) std::remove(p.c_str());
 }
+
+// reserve() allocates the box once: deltas inside it do not grow the grid (generation unchanged),
+// and the plan equals the one on a grid that grew on demand when the world is closed by walls
+// (same reachable cells, so the same optimal cost). Bad boxes are InputErrors.
+TEST(Planner, ReserveAllocatesOnceAndKeepsPlans) {
+  const auto world = shell({-3, -3, 0}, {40, 12, 12});
+  kp::Planner grown(options()), reserved(options());
+  reserved.reserve({-2.0, -2.0, -1.0}, {10.0, 4.0, 4.0});
+  const uint64_t gen = reserved.grid().generation();
+  for (kp::Planner* p : {&grown, &reserved}) {
+    p->apply_changes(world);
+    p->set_goal({6.1, 1.1, 1.1});
+    p->update_start({0.1, 1.1, 1.1});
+  }
+  EXPECT_EQ(reserved.grid().generation(), gen);
+  const auto a = grown.plan(), b = reserved.plan();
+  ASSERT_EQ(a.status, PlanStatus::kPathValid);
+  ASSERT_EQ(b.status, PlanStatus::kPathValid);
+  EXPECT_NEAR(a.cost, b.cost, 1e-9 * a.cost);
+  EXPECT_THROW(reserved.reserve({0, 0, 0}, {-1, 1, 1}), kestrel::InputError);
+  EXPECT_THROW(reserved.reserve({0, 0, NAN}, {1, 1, 1}), kestrel::InputError);
+}

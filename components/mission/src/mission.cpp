@@ -72,6 +72,20 @@ std::vector<planning::CellChange> ground_slab(const sim::World& world, double re
   return out;
 }
 
+// Region the planning grid is allocated over before take-off: the slab's footprint, from 1 m
+// below the ground to the sensing range above the highest of world, start and goals. Map deltas
+// inside it never grow the grid in flight (a growth reallocates the whole grid: 0.15-0.85 s on
+// ci_iron_tank when the climb made rays reach above the first box).
+Eigen::AlignedBox3d planner_reserve(const sim::World& world, const MissionSpec& spec,
+                                    const std::vector<Eigen::Vector3d>& goals, const Eigen::Vector3d& start) {
+  const Eigen::AlignedBox3d b = world.bounds();
+  double top = std::max(b.max().z(), start.z());
+  for (const Eigen::Vector3d& g : goals) top = std::max(top, g.z());
+  const double margin = 3.0;  // as ground_slab()
+  return Eigen::AlignedBox3d(Eigen::Vector3d(b.min().x() - margin, b.min().y() - margin, world.ground_height() - 1.0),
+                             Eigen::Vector3d(b.max().x() + margin, b.max().y() + margin, top + spec.max_range_m));
+}
+
 // Ground-truth occupancy of the world at take-off at the map resolution: every cell centre (on a
 // lattice from the world bounds' corner) inside a primitive or closer than half a cell to its
 // surface. Each primitive only visits the cells of its own bounding box: sweeping the whole
@@ -372,7 +386,8 @@ class Pipeline {
         odometry_(calib, odometry_options(spec, T_map_start)),
         T_base_camera_(odometry_.options().T_base_camera),
         mapper_(mapper_options(spec)),
-        slab_(ground_slab(world, spec.map_resolution_m, 3.0)) {
+        slab_(ground_slab(world, spec.map_resolution_m, 3.0)),
+        reserve_(planner_reserve(world, spec, goals_, T_map_start.translation())) {
     if (spec.slam.enabled) {
       graph_slam::GraphSlamOptions so;
       so.camera = {calib.fx, calib.fy, calib.cx, calib.cy};
@@ -478,7 +493,12 @@ class Pipeline {
       // is swapped in by a later insert() while the pipeline keeps going.
       if (blocking_rebuilds_) rebuilt = mapper_.wait_for_rebuild().has_value();
     }
-    const auto inserted = mapper_.insert(p.points, p.rays, p.T_map_base * T_base_camera_, reintegrate() ? p.node : -1);
+    // In real time SLAM runs on its own thread: it may already have corrected this very keyframe,
+    // and the pose the frame was estimated at must not overwrite that correction in the store.
+    Eigen::Isometry3d T_map_camera = p.T_map_base * T_base_camera_;
+    if (const auto corrected = corrections.find(p.node); p.node >= 0 && corrected != corrections.end())
+      T_map_camera = corrected->second;
+    const auto inserted = mapper_.insert(p.points, p.rays, T_map_camera, reintegrate() ? p.node : -1);
     update->rebuilt = update->rebuilt || rebuilt || inserted.rebuilt;
     if (update->rebuilt) update->changes.clear();
     else append_changes(inserted.delta, &update->changes);
@@ -518,6 +538,18 @@ class Pipeline {
 
   /// Waits for a pending re-integration (end of a real-time run) so the saved map is final.
   void finish_mapping() { mapper_.wait_for_rebuild(); }
+  /// After the flight and the closing optimisation: the map is re-integrated at the final graph
+  /// (also catching a correction SLAM made after the last integrated frame), so the saved map
+  /// matches the poses the report scores. The mapper skips it when no keyframe moved appreciably.
+  void reintegrate_final_graph() {
+    if (reintegrate() && slam_->num_nodes() > 0) {
+      std::map<int64_t, Eigen::Isometry3d> final_cameras;
+      const std::vector<Eigen::Isometry3d> poses = slam_->poses();
+      for (size_t i = 0; i < poses.size(); ++i) final_cameras[static_cast<int64_t>(i)] = poses[i] * T_base_camera_;
+      if (mapper_.update_poses(final_cameras) > 0) ++map_rebuilds_;
+    }
+    mapper_.wait_for_rebuild();
+  }
   const octomap_mapper::Mapper& mapper() const { return mapper_; }
   const graph_slam::GraphSlam* slam() const { return slam_.get(); }
   graph_slam::GraphSlam* slam() { return slam_.get(); }
@@ -641,6 +673,7 @@ class Pipeline {
 
   void reset_planner() {
     planner_ = std::make_unique<planning::Planner>(planner_options(spec_));
+    planner_->reserve(reserve_.min(), reserve_.max());
     planner_->set_goal(goals_[goal_index_]);
     planner_->apply_changes(slab_);
     planner_->load_octree(mapper_.tree());
@@ -660,6 +693,7 @@ class Pipeline {
   // Back stage (map_and_plan).
   octomap_mapper::Mapper mapper_;
   const std::vector<planning::CellChange> slab_;
+  const Eigen::AlignedBox3d reserve_;  // planning grid allocated up front (map frame, m)
   std::unique_ptr<planning::Planner> planner_;
   size_t goal_index_ = 0;
   int map_rebuilds_ = 0;
@@ -1089,7 +1123,7 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
 
   std::vector<Eigen::Vector3d> goals = spec.via;
   goals.push_back(spec.goal);
-  result.optimal_length_m = optimal_length(world, spec, goals);
+  result.optimal_length_m = optimal_path_length(world, spec);
 
   const Eigen::Isometry3d T_map_start =
       Eigen::Translation3d(spec.start) * Eigen::AngleAxisd(spec.start_yaw, Eigen::Vector3d::UnitZ());
@@ -1098,6 +1132,7 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
   if (options.realtime) run_realtime(spec, options, renderer, pipeline, goals, scorer, result);
   else run_lockstep(spec, options, renderer, pipeline, goals, scorer, result);
   if (pipeline.slam() && pipeline.slam()->num_nodes() > 0) pipeline.slam()->optimize();
+  pipeline.reintegrate_final_graph();
   scorer.finish(pipeline.slam(), pipeline.optimizations(), pipeline.map_rebuilds(), &result);
 
   if (spec.pass.reach_goal && !result.reached_goal) result.failure = "goal not reached within max_time_s";
@@ -1114,6 +1149,12 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
   result.wall_time_s = std::chrono::duration<double>(Clock::now() - wall0).count();
   if (!options.out_dir.empty()) write_outputs(spec, result, pipeline.mapper(), options.out_dir);
   return result;
+}
+
+double optimal_path_length(const sim::World& world, const MissionSpec& spec) {
+  std::vector<Eigen::Vector3d> goals = spec.via;
+  goals.push_back(spec.goal);
+  return optimal_length(world, spec, goals);
 }
 
 }  // namespace kestrel::mission

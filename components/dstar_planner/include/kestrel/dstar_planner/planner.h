@@ -82,6 +82,13 @@ class Planner {
   /// Current vehicle position (map frame); D* Lite keeps its search and adds to k_m.
   void update_start(const Eigen::Vector3d& position_map);
   void update_start(const Eigen::Isometry3d& T_map_base) { update_start(Eigen::Vector3d(T_map_base.translation())); }
+  /// Allocates the grid over the box [lo, hi] (map frame, metres) now, before flight. Growing the
+  /// dense grid later costs O(cells of the whole grid) — every array is reallocated, and on
+  /// ci_iron_tank one climb-driven growth of a 1.1 M-cell grid took 0.15-0.85 s in one plan step. A
+  /// caller that knows the region the sensor can reach (world extent plus sensing range) reserves it
+  /// once so that map deltas inside it never trigger a growth. Cells stay unknown; the grid may
+  /// still grow beyond the box later. Throws kestrel::InputError for non-finite or inverted boxes.
+  void reserve(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi);
   /// A batch of changed map cells (an octree delta).
   void apply_changes(const std::vector<CellChange>& changes);
   /// Every leaf of a whole tree (its resolution must equal options.grid.map_resolution).
