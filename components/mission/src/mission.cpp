@@ -493,7 +493,12 @@ class Pipeline {
       // is swapped in by a later insert() while the pipeline keeps going.
       if (blocking_rebuilds_) rebuilt = mapper_.wait_for_rebuild().has_value();
     }
-    const auto inserted = mapper_.insert(p.points, p.rays, p.T_map_base * T_base_camera_, reintegrate() ? p.node : -1);
+    // In real time SLAM runs on its own thread: it may already have corrected this very keyframe,
+    // and the pose the frame was estimated at must not overwrite that correction in the store.
+    Eigen::Isometry3d T_map_camera = p.T_map_base * T_base_camera_;
+    if (const auto corrected = corrections.find(p.node); p.node >= 0 && corrected != corrections.end())
+      T_map_camera = corrected->second;
+    const auto inserted = mapper_.insert(p.points, p.rays, T_map_camera, reintegrate() ? p.node : -1);
     update->rebuilt = update->rebuilt || rebuilt || inserted.rebuilt;
     if (update->rebuilt) update->changes.clear();
     else append_changes(inserted.delta, &update->changes);
@@ -533,6 +538,18 @@ class Pipeline {
 
   /// Waits for a pending re-integration (end of a real-time run) so the saved map is final.
   void finish_mapping() { mapper_.wait_for_rebuild(); }
+  /// After the flight and the closing optimisation: the map is re-integrated at the final graph
+  /// (also catching a correction SLAM made after the last integrated frame), so the saved map
+  /// matches the poses the report scores. The mapper skips it when no keyframe moved appreciably.
+  void reintegrate_final_graph() {
+    if (reintegrate() && slam_->num_nodes() > 0) {
+      std::map<int64_t, Eigen::Isometry3d> final_cameras;
+      const std::vector<Eigen::Isometry3d> poses = slam_->poses();
+      for (size_t i = 0; i < poses.size(); ++i) final_cameras[static_cast<int64_t>(i)] = poses[i] * T_base_camera_;
+      if (mapper_.update_poses(final_cameras) > 0) ++map_rebuilds_;
+    }
+    mapper_.wait_for_rebuild();
+  }
   const octomap_mapper::Mapper& mapper() const { return mapper_; }
   const graph_slam::GraphSlam* slam() const { return slam_.get(); }
   graph_slam::GraphSlam* slam() { return slam_.get(); }
@@ -1106,7 +1123,7 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
 
   std::vector<Eigen::Vector3d> goals = spec.via;
   goals.push_back(spec.goal);
-  result.optimal_length_m = optimal_length(world, spec, goals);
+  result.optimal_length_m = optimal_path_length(world, spec);
 
   const Eigen::Isometry3d T_map_start =
       Eigen::Translation3d(spec.start) * Eigen::AngleAxisd(spec.start_yaw, Eigen::Vector3d::UnitZ());
@@ -1115,6 +1132,7 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
   if (options.realtime) run_realtime(spec, options, renderer, pipeline, goals, scorer, result);
   else run_lockstep(spec, options, renderer, pipeline, goals, scorer, result);
   if (pipeline.slam() && pipeline.slam()->num_nodes() > 0) pipeline.slam()->optimize();
+  pipeline.reintegrate_final_graph();
   scorer.finish(pipeline.slam(), pipeline.optimizations(), pipeline.map_rebuilds(), &result);
 
   if (spec.pass.reach_goal && !result.reached_goal) result.failure = "goal not reached within max_time_s";
@@ -1131,6 +1149,12 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
   result.wall_time_s = std::chrono::duration<double>(Clock::now() - wall0).count();
   if (!options.out_dir.empty()) write_outputs(spec, result, pipeline.mapper(), options.out_dir);
   return result;
+}
+
+double optimal_path_length(const sim::World& world, const MissionSpec& spec) {
+  std::vector<Eigen::Vector3d> goals = spec.via;
+  goals.push_back(spec.goal);
+  return optimal_length(world, spec, goals);
 }
 
 }  // namespace kestrel::mission

@@ -34,7 +34,6 @@
 #include "kestrel/common/error.h"
 #include "kestrel/common/log.h"
 #include "kestrel/common/trajectory_io.h"
-#include "kestrel/dstar_planner/planner.h"
 #include "kestrel/mission/mission.h"
 #include "kestrel/rt/component.h"
 #include "kestrel/rt/convert.h"
@@ -62,44 +61,6 @@ nlohmann::json stat_json(const std::vector<double>& v) {
   return {{"median", percentile(v, 0.5)}, {"p95", percentile(v, 0.95)}, {"samples", v.size()}};
 }
 
-// Length of the shortest plan on the exact world (ground-truth occupancy, the mission's planner
-// settings), leg by leg: the reference the flown path is compared with. 0 when unplannable.
-double reference_length(const MissionSpec& spec, const sim::World& world) {
-  const double res = spec.map_resolution_m;
-  std::vector<planning::CellChange> cells;
-  const Eigen::AlignedBox3d box = world.bounds();
-  const Eigen::Vector3d lo = box.min() - Eigen::Vector3d(3, 3, 0), hi = box.max() + Eigen::Vector3d(3, 3, res);
-  const double ground = world.ground_height();
-  for (double x = lo.x(); x <= hi.x(); x += res)
-    for (double y = lo.y(); y <= hi.y(); y += res) {
-      // The ground is one solid layer; above it a cell is occupied when a surface is within half a cell.
-      cells.push_back(planning::CellChange::from_point({x, y, ground - 0.5 * res}, res, 1.0f));
-      for (double z = ground + 0.5 * res; z <= hi.z(); z += res)
-        if (world.signed_distance({x, y, z}, 0.0) < 0.5 * res)
-          cells.push_back(planning::CellChange::from_point({x, y, z}, res, 1.0f));
-    }
-  planning::PlannerOptions po;
-  po.grid.map_resolution = res;
-  po.grid.resolution = spec.planning_resolution_m;
-  po.grid.safety_radius = spec.safety_radius_m;
-  po.grid.unknown_cost = 0.0;
-  std::vector<Eigen::Vector3d> goals = spec.via;
-  goals.push_back(spec.goal);
-  double total = 0;
-  Eigen::Vector3d from = spec.start;
-  for (const auto& g : goals) {
-    planning::Planner planner(po);
-    planner.set_goal(g);
-    planner.apply_changes(cells);
-    planner.update_start(from);
-    const auto plan = planner.plan();
-    if (!plan.has_path()) return 0;
-    total += plan.length_m + (plan.start_used - from).norm();
-    from = g;
-  }
-  return total;
-}
-
 class VehicleSimComponent : public rt::Component {
  public:
   void configure(rt::Node& node) override {
@@ -117,6 +78,11 @@ class VehicleSimComponent : public rt::Component {
     start_delay_s_ = p.get_double("start_delay_s", 1.0, 0.0, 60.0);
     first_frame_settle_s_ = p.get_double("first_frame_settle_s", 1.0, 0.0, 60.0);
     out_dir_ = p.get_string("out_dir", "");
+    if (!out_dir_.empty()) {
+      std::filesystem::create_directories(out_dir_);
+      est_writer_ = std::make_unique<TrajectoryWriter>(out_dir_ + "/estimate.tum", TrajectoryFormat::kTum);
+      gt_writer_ = std::make_unique<TrajectoryWriter>(out_dir_ + "/groundtruth.tum", TrajectoryFormat::kTum);
+    }
     exit_at_end_ = p.get_bool("exit_at_end", true);
     const std::vector<std::string> none;
     wait_for_ = p.get_strings("wait_for_components", none);
@@ -127,7 +93,9 @@ class VehicleSimComponent : public rt::Component {
     goals_.push_back(spec_.goal);
     T_map_est_ = vehicle_->pose();  // odom is aligned with map at take-off
     // The reference plan on the exact world takes seconds: off the strand, or the heartbeat stops.
-    reference_length_ = std::async(std::launch::async, [spec = spec_, world = world_] { return reference_length(spec, *world); }).share();
+    reference_length_ =
+        std::async(std::launch::async, [spec = spec_, world = world_] { return optimal_path_length(*world, spec); })
+            .share();
 
     pose_pub_ = node.create_publisher<PoseMsg>("/sim/vehicle_pose", rt::Qos::state());
     goal_pub_ = node.create_publisher<PoseMsg>("/goal_pose", rt::Qos::events());
@@ -264,8 +232,16 @@ class VehicleSimComponent : public rt::Component {
     T_map_est_ = T_odom_base;  // map == odom: no SLAM correction on this topic
     est_stamp_ns_ = stamp_ns;
     est_wall_ = wall_s();
-    // Matched with the ground truth of the same stamp at the end, whichever arrives first.
-    if (started_) est_by_stamp_[stamp_ns] = T_odom_base.translation();
+    if (started_) {
+      const auto truth = truth_by_stamp_.find(stamp_ns);
+      if (truth == truth_by_stamp_.end()) {
+        est_by_stamp_[stamp_ns] = T_odom_base.translation();  // the truth of this frame is still on its way
+        prune(est_by_stamp_);
+      } else {
+        score_estimate(stamp_ns, T_odom_base.translation(), truth->second);
+        truth_by_stamp_.erase(truth);
+      }
+    }
     auto w = frame_wall_.find(stamp_ns);
     if (w != frame_wall_.end()) odom_latency_ms_.push_back(1e3 * (wall_s() - w->second));
   }
@@ -277,7 +253,14 @@ class VehicleSimComponent : public rt::Component {
     if (first_stamp_ns_ < 0) first_stamp_ns_ = stamp;
     frame_wall_[stamp] = wall_s();
     while (frame_wall_.size() > 512) frame_wall_.erase(frame_wall_.begin());
-    truth_by_stamp_[stamp] = p;
+    const auto estimate = est_by_stamp_.find(stamp);
+    if (estimate == est_by_stamp_.end()) {
+      truth_by_stamp_[stamp] = p;
+      prune(truth_by_stamp_);
+    } else {
+      score_estimate(stamp, estimate->second, p);
+      est_by_stamp_.erase(estimate);
+    }
     ++frames_;
     if (realtime_) return;
     if (awaiting_) {
@@ -378,11 +361,29 @@ class VehicleSimComponent : public rt::Component {
     publish_pose(frame_stamp_ns_);  // the next frame's pose and this frame's acknowledgement
   }
 
+  // Frames whose estimate or truth never arrives must not accumulate over a long flight.
+  static void prune(std::map<int64_t, Eigen::Vector3d>& unmatched) {
+    while (unmatched.size() > 512) unmatched.erase(unmatched.begin());
+  }
+
+  // The estimate of one frame against its ground truth: ATE sums, and both positions streamed to
+  // estimate.tum / groundtruth.tum so a long (soak) flight is not held in memory.
+  void score_estimate(int64_t stamp_ns, const Eigen::Vector3d& estimate, const Eigen::Vector3d& truth) {
+    ate_sq_sum_ += (truth - estimate).squaredNorm();
+    ++ate_samples_;
+    if (!est_writer_) return;
+    StampedPose a, b;
+    a.t = b.t = static_cast<double>(stamp_ns - first_stamp_ns_) * 1e-9;
+    a.T_world_body.translation() = estimate;
+    b.T_world_body.translation() = truth;
+    est_writer_->append(a);
+    gt_writer_->append(b);
+  }
+
   // Ground-truth scoring of the true position p at mission time t (s).
   void score(const Eigen::Vector3d& p, double t) {
-    if (!true_positions_.empty()) path_length_ += (p - true_positions_.back()).norm();
-    true_positions_.push_back(p);
-    times_.push_back(t);
+    if (last_true_position_) path_length_ += (p - *last_true_position_).norm();
+    last_true_position_ = p;
     double clearance = 1e9;
     for (const auto& prim : world_->primitives_at(t)) clearance = std::min(clearance, sim::signed_distance(prim, p));
     min_clearance_ = std::min(min_clearance_, clearance);
@@ -413,24 +414,9 @@ class VehicleSimComponent : public rt::Component {
     r.min_clearance_m = min_clearance_;
     r.min_ground_clearance_m = min_ground_clearance_;
     r.path_length_m = path_length_;
-    Trajectory est, gt;  // estimate and ground truth at the frames that have both
-    double sq_err = 0;
-    for (const auto& [stamp, p_est] : est_by_stamp_) {
-      auto it = truth_by_stamp_.find(stamp);
-      if (it == truth_by_stamp_.end()) continue;
-      sq_err += (it->second - p_est).squaredNorm();
-      StampedPose a, b;
-      a.t = b.t = static_cast<double>(stamp - first_stamp_ns_) * 1e-9;
-      a.T_world_body.translation() = p_est;
-      b.T_world_body.translation() = it->second;
-      est.push_back(a);
-      gt.push_back(b);
-    }
-    r.ate_rmse_m = est.empty() ? 0.0 : std::sqrt(sq_err / static_cast<double>(est.size()));
+    r.ate_rmse_m = ate_samples_ ? std::sqrt(ate_sq_sum_ / static_cast<double>(ate_samples_)) : 0.0;
     r.flight_time_s = flight_time_;
     r.replans = replans_;
-    r.true_positions = true_positions_;
-    r.times = times_;
     r.last_path = last_path_;
     r.failure = failure;
     if (r.failure.empty()) {
@@ -462,10 +448,9 @@ class VehicleSimComponent : public rt::Component {
                                         << ", latency median " << percentile(latency_ms_, 0.5) << " ms");
     node_->set_status(r.passed ? "mission passed" : "mission failed: " + r.failure);
     if (!out_dir_.empty()) {
-      std::filesystem::create_directories(out_dir_);
       std::ofstream(out_dir_ + "/report.json") << j.dump(2) << "\n";
-      write_trajectory(out_dir_ + "/estimate.tum", est, TrajectoryFormat::kTum);
-      write_trajectory(out_dir_ + "/groundtruth.tum", gt, TrajectoryFormat::kTum);
+      est_writer_.reset();
+      gt_writer_.reset();
     }
     if (exit_at_end_) node_->request_shutdown(r.passed ? 0 : 4);
   }
@@ -506,7 +491,7 @@ class VehicleSimComponent : public rt::Component {
   int64_t frame_stamp_ns_ = -1, last_frame_stamp_ns_ = -1, first_stamp_ns_ = -1;
   double frame_deadline_ = 0, sim_time_ = 0, last_tick_wall_ = 0;
   std::map<int64_t, double> frame_wall_;
-  std::map<int64_t, Eigen::Vector3d> truth_by_stamp_;
+  std::map<int64_t, Eigen::Vector3d> truth_by_stamp_;  // truths waiting for their frame's estimate
 
   // Score.
   bool reached_ = false, in_collision_ = false;
@@ -514,9 +499,12 @@ class VehicleSimComponent : public rt::Component {
   double stale_since_ = 0;
   uint64_t frames_ = 0;
   double min_clearance_ = 1e9, min_ground_clearance_ = 1e9, path_length_ = 0, flight_time_ = 0;
-  std::vector<Eigen::Vector3d> true_positions_;
-  std::map<int64_t, Eigen::Vector3d> est_by_stamp_;
-  std::vector<double> times_, latency_ms_, odom_latency_ms_;
+  std::optional<Eigen::Vector3d> last_true_position_;
+  std::map<int64_t, Eigen::Vector3d> est_by_stamp_;  // estimates waiting for their frame's truth
+  double ate_sq_sum_ = 0;
+  size_t ate_samples_ = 0;
+  std::unique_ptr<TrajectoryWriter> est_writer_, gt_writer_;
+  std::vector<double> latency_ms_, odom_latency_ms_;
   std::shared_future<double> reference_length_;
   std::map<std::string, nlohmann::json> stage_stats_;
 };

@@ -94,32 +94,48 @@ Trajectory read_trajectory(const std::string& path, TrajectoryFormat format) {
   return out;
 }
 
+namespace {
+void write_pose(std::ostream& out, const StampedPose& p, TrajectoryFormat format) {
+  const Eigen::Vector3d t = p.T_world_body.translation();
+  const Eigen::Matrix3d R = p.T_world_body.linear();
+  if (format == TrajectoryFormat::kTum) {
+    const Eigen::Quaterniond q(R);
+    out << p.t << ' ' << t.x() << ' ' << t.y() << ' ' << t.z() << ' ' << q.x() << ' ' << q.y() << ' ' << q.z()
+        << ' ' << q.w() << '\n';
+  } else if (format == TrajectoryFormat::kKitti) {
+    out << std::setprecision(9) << std::scientific;
+    for (int r = 0; r < 3; ++r)
+      out << R(r, 0) << ' ' << R(r, 1) << ' ' << R(r, 2) << ' ' << t(r) << (r < 2 ? ' ' : '\n');
+    out << std::fixed;
+  } else {
+    const Eigen::Quaterniond q(R);
+    out << static_cast<long long>(std::llround(p.t * 1e9)) << ',' << t.x() << ',' << t.y() << ',' << t.z() << ','
+        << q.w() << ',' << q.x() << ',' << q.y() << ',' << q.z() << '\n';
+  }
+}
+}  // namespace
+
 void write_trajectory(const std::string& path, const Trajectory& trajectory, TrajectoryFormat format) {
   const std::string tmp = path + ".tmp";
   {
     std::ofstream out(tmp);
     if (!out) throw InputError(path, "", "cannot write trajectory file");
     out << std::setprecision(9) << std::fixed;
-    for (const auto& p : trajectory) {
-      const Eigen::Vector3d t = p.T_world_body.translation();
-      const Eigen::Matrix3d R = p.T_world_body.linear();
-      if (format == TrajectoryFormat::kTum) {
-        const Eigen::Quaterniond q(R);
-        out << p.t << ' ' << t.x() << ' ' << t.y() << ' ' << t.z() << ' ' << q.x() << ' ' << q.y() << ' '
-            << q.z() << ' ' << q.w() << '\n';
-      } else if (format == TrajectoryFormat::kKitti) {
-        out << std::setprecision(9) << std::scientific;
-        for (int r = 0; r < 3; ++r)
-          out << R(r, 0) << ' ' << R(r, 1) << ' ' << R(r, 2) << ' ' << t(r) << (r < 2 ? ' ' : '\n');
-        out << std::fixed;
-      } else {
-        const Eigen::Quaterniond q(R);
-        out << static_cast<long long>(std::llround(p.t * 1e9)) << ',' << t.x() << ',' << t.y() << ',' << t.z()
-            << ',' << q.w() << ',' << q.x() << ',' << q.y() << ',' << q.z() << '\n';
-      }
-    }
+    for (const auto& p : trajectory) write_pose(out, p, format);
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) throw InputError(path, "", "cannot rename temp file");
+}
+
+TrajectoryWriter::TrajectoryWriter(const std::string& path, TrajectoryFormat format)
+    : path_(path), format_(format), out_(path) {
+  if (!out_) throw InputError(path, "", "cannot write trajectory file");
+  out_ << std::setprecision(9) << std::fixed;
+}
+
+void TrajectoryWriter::append(const StampedPose& pose) {
+  write_pose(out_, pose, format_);
+  out_.flush();
+  if (!out_) throw InputError(path_, "", "write failed");
 }
 
 }  // namespace kestrel

@@ -19,6 +19,10 @@
 #include "kestrel/mission/path_follower.h"
 #include "kestrel/mission/vehicle.h"
 
+namespace kestrel::sim {
+class World;
+}  // namespace kestrel::sim
+
 namespace kestrel::mission {
 
 struct PassCriteria {
@@ -171,5 +175,10 @@ struct RunOptions {
 
 /// Runs the mission to the goal or the time budget (simulated seconds; wall seconds in real time).
 MissionResult run_mission(const MissionSpec& spec, const RunOptions& options);
+
+/// The reference for `path_length_m`: length (m) of the mission planner's path on the exact
+/// ground-truth world (same resolution and safety radius), from spec.start through spec.via to
+/// spec.goal, leg by leg; 0 when a leg cannot be planned. Takes seconds on a large world.
+double optimal_path_length(const sim::World& world, const MissionSpec& spec);
 
 }  // namespace kestrel::mission

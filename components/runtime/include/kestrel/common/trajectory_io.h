@@ -8,6 +8,7 @@
 #pragma once
 
 #include <Eigen/Geometry>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -29,6 +30,21 @@ TrajectoryFormat parse_trajectory_format(const std::string& name);
 /// non-numeric, NaN, non-unit quaternion beyond 1e-3 before normalisation is tolerated and
 /// normalised). Comment lines starting with '#' and blank lines are skipped.
 Trajectory read_trajectory(const std::string& path, TrajectoryFormat format);
+/// Writes the whole file atomically (temporary file, then rename).
 void write_trajectory(const std::string& path, const Trajectory& trajectory, TrajectoryFormat format);
+
+/// Appends poses to a trajectory file as they are produced, so a long flight is not held in
+/// memory and a crash keeps every pose written so far (each line is flushed).
+class TrajectoryWriter {
+ public:
+  /// Truncates `path`; throws InputError when it cannot be opened.
+  TrajectoryWriter(const std::string& path, TrajectoryFormat format);
+  void append(const StampedPose& pose);
+
+ private:
+  std::string path_;
+  TrajectoryFormat format_;
+  std::ofstream out_;
+};
 
 }  // namespace kestrel
