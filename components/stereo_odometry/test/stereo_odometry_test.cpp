@@ -258,7 +258,9 @@ TEST(StereoOdometryOptions, PixelSizesScaleWithTheFocalLength) {
 // configured threshold on a busy one.
 TEST(StereoOdometry, AdaptiveThresholdFollowsTheDetectionCount) {
   const auto calib = sim_like_calibration(320, 240, 210);
-  so::StereoOdometry vo(calib);
+  so::StereoOdometryOptions adaptive;  // off by default (it costs relocalisation across sessions)
+  adaptive.target_detections = 800;
+  so::StereoOdometry vo(calib, adaptive);
   const double base = vo.options().features.surf.hessian_threshold;
   cv::Mat sparse(240, 320, CV_8UC1, cv::Scalar(128));
   for (int k = 0; k < 12; ++k) cv::circle(sparse, {20 + 25 * k, 60 + 10 * (k % 3)}, 4, cv::Scalar(k % 2 ? 230 : 20), -1);
@@ -272,7 +274,7 @@ TEST(StereoOdometry, AdaptiveThresholdFollowsTheDetectionCount) {
   cv::RNG rng(7);
   rng.fill(busy, cv::RNG::UNIFORM, 0, 256);
   cv::GaussianBlur(busy, busy, cv::Size(0, 0), 1.2);
-  so::StereoOdometry vo2(sim_like_calibration(640, 480, 420));
+  so::StereoOdometry vo2(sim_like_calibration(640, 480, 420), adaptive);
   for (int i = 0; i < 4; ++i) {
     const auto r = vo2.process(0.1 * i, busy, busy);
     EXPECT_GT(r.detected_left, vo2.options().target_detections);

@@ -59,8 +59,11 @@ struct StereoOdometryOptions {
   /// (detections per image / target_detections), limited to x0.5..x2 per frame and to
   /// [features.surf.hessian_threshold * min_threshold_fraction, features.surf.hessian_threshold],
   /// so a low-resolution or low-texture image still gives the bucketing enough candidates,
-  /// while an image that already gives the target keeps the configured threshold. 0 = off.
-  int target_detections = 800;
+  /// while an image that already gives the target keeps the configured threshold. 0 = off, the
+  /// default: a threshold that depends on the frames before makes a later session's keyframes
+  /// describe the same place with other keypoints, and relocalisation against a saved map failed
+  /// (slam_integration_test); the 320x240 drift fix is the focal scaling above, not this.
+  int target_detections = 0;
   double min_threshold_fraction = 1.0 / 16;
   double circle_ratio = 0.9;             ///< ratio test of the circular R_t -> R_{t-1} match
   double min_depth_m = 0.2, max_depth_m = 40;  ///< triangulated points outside are dropped
