@@ -358,6 +358,7 @@ struct Perception {
   Clock::time_point stamp;            ///< image stamp, wall clock
   Eigen::Isometry3d T_map_base_true = Eigen::Isometry3d::Identity();  ///< scoring only
   std::vector<Eigen::Vector3f> points, rays;         ///< camera optical frame
+  bool dense = false;                 ///< the disparity was computed (points/rays are valid)
   Eigen::Isometry3d T_odom_base = Eigen::Isometry3d::Identity();
   Eigen::Isometry3d T_map_base = Eigen::Isometry3d::Identity();  ///< what the vehicle flies on
   stereo_odometry::TrackingStatus status = stereo_odometry::TrackingStatus::kOk;
@@ -429,32 +430,42 @@ class Pipeline {
   }
 
   /// `stamp`: the image's wall-clock stamp, the origin of the per-stage latencies.
+  /// `dense_wanted`: the mapper will take this frame, so its disparity is computed alongside the
+  /// VO. Otherwise (real time, a frame between two mapped ones) the VO runs alone and the
+  /// disparity is computed only if the VO makes the frame a keyframe, which the mapper always
+  /// takes: at 640x480 the disparity is the largest per-frame cost after the renderer.
   Perception perceive(double t, Clock::time_point stamp, const sim::StereoFrame& frame,
-                      const Eigen::Isometry3d& T_map_base_true) {
+                      const Eigen::Isometry3d& T_map_base_true, bool dense_wanted = true) {
     Perception p;
     p.t = t;
     p.stamp = stamp;
     p.T_map_base_true = T_map_base_true;
-    // VO + SLAM on a second thread while this one computes the disparity: independent inputs,
-    // so the result does not depend on the scheduling (lockstep stays deterministic).
-    auto estimate = std::async(std::launch::async, [&] { estimate_pose(t, frame, &p); });
+    std::future<void> estimate;
+    if (dense_wanted) {
+      // VO + SLAM on a second thread while this one computes the disparity: independent inputs,
+      // so the result does not depend on the scheduling (lockstep stays deterministic).
+      estimate = std::async(std::launch::async, [&] { estimate_pose(t, frame, &p); });
+    } else {
+      estimate_pose(t, frame, &p);
+      if (p.node < 0 && p.corrected_cameras.empty()) return finish_perception(std::move(p));
+    }
     const auto t0 = Clock::now();
     stereo::StereoDepthOutput d;
     try {
       d = depth_.process(frame.left, frame.right);
     } catch (...) {
-      estimate.wait();
+      if (estimate.valid()) estimate.wait();
       throw;
     }
+    p.dense = true;
     p.points.reserve(d.cloud.points.size());
     for (const auto& q : d.cloud.points) p.points.emplace_back(q.x, q.y, q.z);
     p.rays.reserve(d.cloud.free_rays.size());
     for (const auto& r : d.cloud.free_rays) p.rays.emplace_back(r.x, r.y, r.z);
     p.times.depth_ms = ms_since(t0);
     p.times.depth_done_ms = ms_since(stamp);
-    estimate.get();
-    if (spec_.pose_source == "ground_truth") p.T_map_base = T_map_base_true;
-    return p;
+    if (estimate.valid()) estimate.get();
+    return finish_perception(std::move(p));
   }
 
   struct PlanOutput {
@@ -543,10 +554,7 @@ class Pipeline {
   /// matches the poses the report scores. The mapper skips it when no keyframe moved appreciably.
   void reintegrate_final_graph() {
     if (reintegrate() && slam_->num_nodes() > 0) {
-      std::map<int64_t, Eigen::Isometry3d> final_cameras;
-      const std::vector<Eigen::Isometry3d> poses = slam_->poses();
-      for (size_t i = 0; i < poses.size(); ++i) final_cameras[static_cast<int64_t>(i)] = poses[i] * T_base_camera_;
-      if (mapper_.update_poses(final_cameras) > 0) ++map_rebuilds_;
+      if (mapper_.update_poses(graph_camera_poses()) > 0) ++map_rebuilds_;
     }
     mapper_.wait_for_rebuild();
   }
@@ -583,6 +591,20 @@ class Pipeline {
     return mo;
   }
   bool reintegrate() const { return slam_ && spec_.slam.reintegrate_map; }
+
+  /// T_map_camera of every graph node, keyed by node id (= mapper keyframe id). Called only
+  /// from the thread that runs SLAM.
+  std::map<int64_t, Eigen::Isometry3d> graph_camera_poses() const {
+    std::map<int64_t, Eigen::Isometry3d> cameras;
+    const std::vector<Eigen::Isometry3d> poses = slam_->poses();
+    for (size_t i = 0; i < poses.size(); ++i) cameras[static_cast<int64_t>(i)] = poses[i] * T_base_camera_;
+    return cameras;
+  }
+
+  Perception finish_perception(Perception p) const {
+    if (spec_.pose_source == "ground_truth") p.T_map_base = p.T_map_base_true;
+    return p;
+  }
 
   void estimate_pose(double t, const sim::StereoFrame& frame, Perception* p) {
     auto t0 = Clock::now();
@@ -622,11 +644,7 @@ class Pipeline {
         // check switched the new edge off, the optimisation ran on the graph it already had: the
         // keyframes barely move, and a rebuild would re-insert every keyframe cloud for nothing
         // (urban_canyon: 58 rebuilds, 0 loops kept).
-        if (out.optimized && out.loop && out.loop->accepted) {
-          const std::vector<Eigen::Isometry3d> poses = slam_->poses();
-          for (size_t i = 0; i < poses.size(); ++i)
-            p->corrected_cameras[static_cast<int64_t>(i)] = poses[i] * T_base_camera_;
-        }
+        if (out.optimized && out.loop && out.loop->accepted) p->corrected_cameras = graph_camera_poses();
         p->times.slam_ms = ms_since(t0);
       }
     }
@@ -653,10 +671,7 @@ class Pipeline {
           throw std::logic_error("mission: SLAM node " + std::to_string(out.node) + " for keyframe expected as node " +
                                  std::to_string(job.node));
         std::map<int64_t, Eigen::Isometry3d> corrected;
-        if (out.optimized && out.loop && out.loop->accepted) {  // as in estimate_pose (lockstep)
-          const std::vector<Eigen::Isometry3d> poses = slam_->poses();
-          for (size_t i = 0; i < poses.size(); ++i) corrected[static_cast<int64_t>(i)] = poses[i] * T_base_camera_;
-        }
+        if (out.optimized && out.loop && out.loop->accepted) corrected = graph_camera_poses();  // as in lockstep
         std::lock_guard<std::mutex> lock(slam_mutex_);
         T_map_odom_ = out.T_map_odom;
         if (out.optimized) ++optimizations_;
@@ -919,12 +934,13 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
           camera_slot.reset();
         }
         const double wait_ms = ms_since(c.stamp) - c.render_ms;
-        Perception p = pipeline.perceive(c.t, c.stamp, c.frame, c.T_map_base_true);
+        const bool mapper_takes_it = since_mapped + 1 >= map_every;
+        Perception p = pipeline.perceive(c.t, c.stamp, c.frame, c.T_map_base_true, mapper_takes_it);
         p.times.render_ms = c.render_ms;
         p.times.wait_ms = wait_ms;
         const auto tc = Clock::now();
         std::lock_guard<std::mutex> lock(m);
-        rt.depth.add(p.times.depth_done_ms);
+        if (p.dense) rt.depth.add(p.times.depth_done_ms);
         rt.odometry.add(p.times.odometry_done_ms);
         latest_estimate = p.T_map_base.translation();
         command = follower.command(latest_estimate, yaw_of(p.T_map_base));
@@ -1074,7 +1090,7 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
   rt.frames_dropped = rt.camera_dropped + rt.map_dropped;
   rt.frames_expected = 1 + static_cast<int>(std::floor(result.flight_time_s * rate));
   const double expected = rt.frames_expected;
-  rt.kept_up = rt.frames_rendered >= 0.95 * expected && rt.depth.frames >= 0.95 * expected &&
+  rt.kept_up = rt.frames_rendered >= 0.95 * expected && rt.odometry.frames >= 0.95 * expected &&
                rt.mapping.frames >= 0.95 * rt.map_offered;
 }
 

@@ -83,9 +83,9 @@ int run_one(const std::vector<std::string>& argv) {
     if (r.realtime.enabled) {
       const RealtimeStats& rt = r.realtime;
       std::printf("  real time at %.0f Hz, %dx%d, mapper every %d-th frame + keyframes: %d frames expected, %d rendered,"
-                  " depth/VO took %d/%d (%d dropped before them), mapper took %d of %d offered (%d dropped) -> %s\n",
+                  " VO took %d (%d dropped before it), depth computed for %d, mapper took %d of %d offered (%d dropped) -> %s\n",
                   rt.camera_rate_hz, spec.image_width, spec.image_height, rt.map_every_n_frames, rt.frames_expected,
-                  rt.frames_rendered, rt.depth.frames, rt.odometry.frames, rt.camera_dropped, rt.mapping.frames,
+                  rt.frames_rendered, rt.odometry.frames, rt.camera_dropped, rt.depth.frames, rt.mapping.frames,
                   rt.map_offered, rt.map_dropped, rt.kept_up ? "kept up" : "did NOT keep up");
       const auto& st = j["realtime"]["stages"];
       std::printf("  image stamp -> output, median / p95 ms:");

@@ -50,12 +50,14 @@ TEST(Mission, RealtimeRunAccountsForEveryFrame) {
   EXPECT_EQ(rt.map_every_n_frames, 3);
   EXPECT_GT(rt.frames_rendered, 0);
   EXPECT_LE(rt.frames_rendered, rt.frames_expected + 1);
-  // Every rendered frame is either taken by depth + VO or counted as dropped before them.
-  EXPECT_EQ(rt.frames_rendered, rt.depth.frames + rt.camera_dropped);
-  EXPECT_EQ(rt.depth.frames, rt.odometry.frames);
+  // Every rendered frame is either taken by the VO or counted as dropped before it.
+  EXPECT_EQ(rt.frames_rendered, rt.odometry.frames + rt.camera_dropped);
   // The mapper is offered at least every third frame; each offered frame is mapped or dropped.
-  EXPECT_GE(3 * rt.map_offered, rt.depth.frames);
-  EXPECT_LE(rt.map_offered, rt.depth.frames);
+  EXPECT_GE(3 * rt.map_offered, rt.odometry.frames);
+  EXPECT_LE(rt.map_offered, rt.odometry.frames);
+  // The disparity is computed for exactly the frames offered to the mapper, no other.
+  EXPECT_EQ(rt.depth.frames, rt.map_offered);
+  EXPECT_LT(rt.depth.frames, rt.odometry.frames);
   EXPECT_EQ(rt.map_offered, rt.mapping.frames + rt.map_dropped);
   EXPECT_EQ(rt.mapping.frames, rt.planning.frames);
   EXPECT_EQ(rt.frames_processed, rt.planning.frames);

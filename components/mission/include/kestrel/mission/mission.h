@@ -126,11 +126,12 @@ struct RealtimeStats {
   int frames_rendered = 0;     ///< fewer than expected when one render takes longer than the period
   int frames_processed = 0;    ///< frames that reached the planner (= MissionResult::steps)
   int frames_dropped = 0;      ///< rendered but superseded before a stage that should have taken them
-  int camera_dropped = 0;      ///< superseded before stereo depth / VO took them
+  int camera_dropped = 0;      ///< superseded before the VO took them
   int map_offered = 0;         ///< frames handed to the mapper (keyframes, corrections, every n-th)
   int map_dropped = 0;         ///< offered to the mapper but superseded by a newer one
-  /// Real time at the camera rate: the camera delivered >= 95 % of its frames, depth and VO took
-  /// >= 95 % of them, and the mapper/planner took >= 95 % of the frames offered to it.
+  /// Real time at the camera rate: the camera delivered >= 95 % of its frames, the VO took
+  /// >= 95 % of them, and the mapper/planner took >= 95 % of the frames offered to it. Stereo
+  /// depth runs on the frames offered to the mapper only (`depth.frames` = map_offered).
   bool kept_up = false;
   double stale_hover_s = 0;    ///< seconds hovered because the newest estimate was too old
   /// slam: on its own thread, image stamp -> map->odom published (keyframes only).
