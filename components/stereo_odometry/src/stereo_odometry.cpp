@@ -1,4 +1,5 @@
-// StereoOdometry: circular matching, RANSAC/GN motion, Kalman prior, loss/reset, keyframes.
+// StereoOdometry: circular matching against a reference frame, RANSAC/GN motion, Kalman prior,
+// loss/reset, keyframes.
 #include "kestrel/stereo_odometry/stereo_odometry.h"
 
 #include <opencv2/imgproc.hpp>
@@ -102,6 +103,9 @@ void StereoOdometryOptions::validate() const {
   need(reference_focal_px >= 0, "reference_focal_px");
   need(target_detections >= 0, "target_detections");
   need(min_threshold_fraction > 0 && min_threshold_fraction <= 1, "min_threshold_fraction");
+  need(reference_min_inlier_fraction >= 0 && reference_min_inlier_fraction <= 1, "reference_min_inlier_fraction");
+  need(reference_max_translation_m > 0, "reference_max_translation_m");
+  need(reference_max_rotation_rad > 0, "reference_max_rotation_rad");
   need(T_base_camera.matrix().allFinite() && initial_pose.matrix().allFinite(), "T_base_camera/initial_pose");
 }
 
@@ -114,11 +118,20 @@ const char* to_string(TrackingStatus s) {
   return "?";
 }
 
+struct StereoOdometry::StereoPoints {
+  features::FeatureSet left, right;  // stereo-matched features, row k of both = one point
+  std::vector<Eigen::Vector3d> points;  // camera optical frame, m
+  std::vector<int> left_rows;           // row of each point in the input left set
+};
+
 struct StereoOdometry::Frame {
   double t = 0;
+  int64_t index = 0;                 // process() call count, for reference_age
   features::FeatureSet left, right;  // stereo-matched features, row k of both = one point
   std::vector<Eigen::Vector3d> points;
   std::vector<int64_t> track_ids;
+  Eigen::Isometry3d T_odom_base = Eigen::Isometry3d::Identity();  // the pose reported for it
+  Matrix6d pose_cov_body = Matrix6d::Zero();                      // its accumulated covariance
 };
 
 namespace {
@@ -165,34 +178,87 @@ void StereoOdometry::adapt_threshold(double detections_per_image) {
 
 void StereoOdometry::reset() {
   previous_.reset();
+  reference_.reset();
   kalman_.reset();
 }
 
-size_t StereoOdometry::track(const Frame& frame, const Eigen::Isometry3d& prior, double radius,
+StereoOdometry::StereoPoints StereoOdometry::triangulate(const features::FeatureSet& fl,
+                                                         const features::FeatureSet& fr) const {
+  features::StereoMatchOptions so = options_.stereo;
+  so.min_disparity = std::max(so.min_disparity, camera_.fx * camera_.baseline / options_.max_depth_m);
+  so.max_disparity = std::min(so.max_disparity, camera_.fx * camera_.baseline / options_.min_depth_m);
+  const auto stereo = features::match_stereo(fl, fr, so);
+  StereoPoints out;
+  std::vector<int> ri;
+  for (const auto& m : stereo) {
+    const cv::Point2f pl = fl.keypoints[m.query].pt, pr = fr.keypoints[m.train].pt;
+    const double d = pl.x - pr.x;
+    const double Z = camera_.fx * camera_.baseline / d;
+    const double v = 0.5 * (pl.y + pr.y);
+    out.points.emplace_back((pl.x - camera_.cx) * Z / camera_.fx, (v - camera_.cy) * Z / camera_.fy, Z);
+    out.left_rows.push_back(m.query);
+    ri.push_back(m.train);
+  }
+  out.left = select_rows(fl, out.left_rows);
+  out.right = select_rows(fr, ri);
+  return out;
+}
+
+int StereoOdometry::reference_min_inliers() const {
+  if (reference_first_inliers_ < 0) return options_.min_inliers;
+  const double floor = std::ceil(options_.reference_min_inlier_fraction * reference_first_inliers_);
+  return std::max(options_.min_inliers, int(floor));
+}
+
+size_t StereoOdometry::track_with_retry(const Frame& frame, const Frame& source, const Eigen::Isometry3d& prior,
+                                        const Eigen::Isometry3d& no_motion, double radius,
+                                        std::vector<std::pair<int, int>>* pairs, MotionEstimate* est,
+                                        OdometryResult* r) {
+  size_t num_corr = track(frame, source, prior, radius, pairs, est, &r->timings);
+  if ((!est->success || est->num_inliers < options_.min_inliers) && !prior.isApprox(no_motion)) {
+    // The constant-acceleration prior extrapolates the last motion; when the motion changes
+    // abruptly (a multirotor reversing its yaw rate within one frame moves the image by 2 x
+    // 0.08 rad x fx ~ 70 px against the prediction) the true matches fall outside the window.
+    // Retry from "no motion since the previous frame" with a window wide enough for either
+    // direction before giving up.
+    std::vector<std::pair<int, int>> pairs2;
+    MotionEstimate est2;
+    const size_t num2 = track(frame, source, no_motion, 2.0 * radius, &pairs2, &est2, &r->timings);
+    if (est2.success && est2.num_inliers > est->num_inliers) {
+      pairs->swap(pairs2);
+      *est = est2;
+      num_corr = num2;
+      r->retried = true;
+    }
+  }
+  return num_corr;
+}
+
+size_t StereoOdometry::track(const Frame& frame, const Frame& source, const Eigen::Isometry3d& prior, double radius,
                              std::vector<std::pair<int, int>>* pairs, MotionEstimate* est, OdometryTimings* timings) {
   // ---- temporal matching L_{t-1} -> L_t around the positions predicted by `prior`
   auto t0 = Clock::now();
-  std::vector<cv::Point2f> predicted(previous_->points.size());
+  std::vector<cv::Point2f> predicted(source.points.size());
   Eigen::Vector4d uv;
   for (size_t i = 0; i < predicted.size(); ++i) {
-    if (project_stereo(camera_, prior, previous_->points[i], &uv))
+    if (project_stereo(camera_, prior, source.points[i], &uv))
       predicted[i] = cv::Point2f(float(uv[0]), float(uv[1]));
     else
       predicted[i] = cv::Point2f(NAN, NAN);
   }
-  const auto temporal = features::match_in_window(previous_->left, frame.left, predicted, radius, options_.temporal);
+  const auto temporal = features::match_in_window(source.left, frame.left, predicted, radius, options_.temporal);
   // ---- close the circle: R_t must match back to R_{t-1} of the same stereo point
   std::vector<int> cur_rows;
   std::vector<cv::Point2f> partner;
   for (const auto& m : temporal) {
     cur_rows.push_back(m.train);
-    partner.push_back(previous_->right.keypoints[m.query].pt);
+    partner.push_back(source.right.keypoints[m.query].pt);
   }
   const features::FeatureSet cur_right = select_rows(frame.right, cur_rows);
   features::MatchOptions co;
   co.ratio = options_.circle_ratio;
   co.mutual = false;
-  const auto back = features::match_in_window(cur_right, previous_->right, partner, options_.circle_radius_px, co);
+  const auto back = features::match_in_window(cur_right, source.right, partner, options_.circle_radius_px, co);
   std::vector<int> back_of(cur_rows.size(), -1);
   for (const auto& b : back) back_of[b.query] = b.train;
   pairs->clear();
@@ -207,7 +273,7 @@ size_t StereoOdometry::track(const Frame& frame, const Eigen::Isometry3d& prior,
   for (const auto& [i, j] : *pairs) {
     const auto& kl = frame.left.keypoints[j].pt;
     const auto& kr = frame.right.keypoints[j].pt;
-    corr.push_back({previous_->points[i], Eigen::Vector2d(kl.x, kl.y), Eigen::Vector2d(kr.x, kr.y)});
+    corr.push_back({source.points[i], Eigen::Vector2d(kl.x, kl.y), Eigen::Vector2d(kr.x, kr.y)});
   }
   *est = estimator_.estimate(camera_, corr, prior);
   timings->estimate_ms += ms_since(t0);
@@ -232,13 +298,14 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
   OdometryResult r;
   r.t = t;
   // ---- features in both images
-  auto frame = std::make_unique<Frame>();
+  auto frame = std::make_shared<Frame>();
   frame->t = t;
-  features::FeatureSet fl = extractor_.process(left);
+  frame->index = previous_ ? previous_->index + 1 : 0;
+  const features::FeatureSet fl = extractor_.process(left);
   r.timings.detect_ms += extractor_.last_timings().detect_ms;
   r.timings.describe_ms += extractor_.last_timings().describe_ms;
   const int detected_left = extractor_.last_detected();
-  features::FeatureSet fr = extractor_.process(right);
+  const features::FeatureSet fr = extractor_.process(right);
   r.timings.detect_ms += extractor_.last_timings().detect_ms;
   r.timings.describe_ms += extractor_.last_timings().describe_ms;
   r.features_left = int(fl.size());
@@ -249,87 +316,94 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
 
   // ---- stereo matching + triangulation
   auto t0 = Clock::now();
-  features::StereoMatchOptions so = options_.stereo;
-  so.min_disparity = std::max(so.min_disparity, camera_.fx * camera_.baseline / options_.max_depth_m);
-  so.max_disparity = std::min(so.max_disparity, camera_.fx * camera_.baseline / options_.min_depth_m);
-  const auto stereo = features::match_stereo(fl, fr, so);
-  std::vector<int> li, ri;
-  for (const auto& m : stereo) {
-    const cv::Point2f pl = fl.keypoints[m.query].pt, pr = fr.keypoints[m.train].pt;
-    const double d = pl.x - pr.x;
-    const double Z = camera_.fx * camera_.baseline / d;
-    const double v = 0.5 * (pl.y + pr.y);
-    frame->points.emplace_back((pl.x - camera_.cx) * Z / camera_.fx, (v - camera_.cy) * Z / camera_.fy, Z);
-    li.push_back(m.query);
-    ri.push_back(m.train);
-  }
-  frame->left = select_rows(fl, li);
-  frame->right = select_rows(fr, ri);
+  StereoPoints stereo = triangulate(fl, fr);
+  frame->left = std::move(stereo.left);
+  frame->right = std::move(stereo.right);
+  frame->points = std::move(stereo.points);
   frame->track_ids.assign(frame->points.size(), -1);
   r.stereo_matches = int(frame->points.size());
   r.timings.match_ms = ms_since(t0);  // track() adds the temporal and circular matching
 
-  // ---- motion prior from the filter (camera frame)
+  // ---- motion prior from the filter: the predicted base motion since the previous frame
   const Eigen::Isometry3d T_cam_base = options_.T_base_camera.inverse();
-  Eigen::Isometry3d prior = Eigen::Isometry3d::Identity();
+  // Camera motion T_cur_source (what the estimator solves for) of a base motion T_source_cur.
+  auto camera_motion = [&](const Eigen::Isometry3d& T_source_cur) {
+    return Eigen::Isometry3d((T_cam_base * T_source_cur * options_.T_base_camera).inverse());
+  };
+  bool have_prediction = false;
+  Eigen::Isometry3d D_pred = Eigen::Isometry3d::Identity();
   if (kalman_.initialized() && dt > 0) {
     kalman_.predict(dt);
-    const Eigen::Isometry3d D_pred = exp_twist(kalman_.velocity(), dt);
-    prior = (T_cam_base * D_pred * options_.T_base_camera).inverse();
+    D_pred = exp_twist(kalman_.velocity(), dt);
+    have_prediction = true;
   }
 
+  // ---- motion: against the reference frame, else against the previous frame
   bool motion_ok = false;
   MotionEstimate est;
-  std::vector<std::pair<int, int>> pairs;  // (prev row, cur row)
+  std::vector<std::pair<int, int>> pairs;  // (source row, cur row)
+  const Frame* source = nullptr;
   if (previous_) {
     const double radius = options_.search_radius_px * (lost_ ? 2.0 : 1.0);
-    size_t num_corr = track(*frame, prior, radius, &pairs, &est, &r.timings);
-    if ((!est.success || est.num_inliers < options_.min_inliers) && !prior.isApprox(Eigen::Isometry3d::Identity())) {
-      // The constant-acceleration prior extrapolates the last motion; when the motion changes
-      // abruptly (a multirotor reversing its yaw rate within one frame moves the image by 2 x
-      // 0.08 rad x fx ~ 70 px against the prediction) the true matches fall outside the window.
-      // Retry from "no motion" with a window wide enough for either direction before giving up.
-      std::vector<std::pair<int, int>> pairs2;
-      MotionEstimate est2;
-      const size_t num2 = track(*frame, Eigen::Isometry3d::Identity(), 2.0 * radius, &pairs2, &est2, &r.timings);
-      if (est2.success && est2.num_inliers > est.num_inliers) {
-        pairs.swap(pairs2);
-        est = est2;
-        num_corr = num2;
-        r.retried = true;
+    std::vector<const Frame*> sources;
+    if (reference_ && reference_ != previous_) sources.push_back(reference_.get());
+    sources.push_back(previous_.get());
+    for (const Frame* src : sources) {
+      const bool is_previous = src == previous_.get();
+      // Pose of the previous frame in the source (identity for the previous frame itself, kept
+      // exact so frame-to-frame tracking is unchanged by the reference bookkeeping).
+      const Eigen::Isometry3d T_src_prev =
+          is_previous ? Eigen::Isometry3d::Identity() : Eigen::Isometry3d(src->T_odom_base.inverse() * previous_->T_odom_base);
+      const Eigen::Isometry3d no_motion = is_previous ? Eigen::Isometry3d::Identity() : camera_motion(T_src_prev);
+      const Eigen::Isometry3d prior = have_prediction ? camera_motion(T_src_prev * D_pred) : no_motion;
+      MotionEstimate e;
+      std::vector<std::pair<int, int>> p;
+      const size_t num_corr = track_with_retry(*frame, *src, prior, no_motion, radius, &p, &e, &r);
+      const int needed = is_previous ? options_.min_inliers : reference_min_inliers();
+      const double span = t - src->t;
+      pairs.swap(p);
+      est = e;
+      if (!e.success || e.num_inliers < needed) {
+        r.status_reason = "too few inliers (" + std::to_string(e.num_inliers) + " of " + std::to_string(num_corr) +
+                          " circular matches, need " + std::to_string(needed) + ")";
+      } else if (span > 0 && e.T_cur_prev.translation().norm() / span > options_.max_speed_mps) {
+        r.status_reason = "implausible motion (" + std::to_string(e.T_cur_prev.translation().norm() / span) + " m/s)";
+      } else {
+        motion_ok = true;
+        source = src;
+        r.status_reason.clear();
+        break;
       }
     }
     r.temporal_matches = int(pairs.size());
     r.inliers = est.num_inliers;
     r.rms_px = est.rms_px;
-    if (!est.success || est.num_inliers < options_.min_inliers) {
-      r.status_reason = "too few inliers (" + std::to_string(est.num_inliers) + " of " + std::to_string(num_corr) +
-                        " circular matches, need " + std::to_string(options_.min_inliers) + ")";
-    } else if (dt > 0 && est.T_cur_prev.translation().norm() / dt > options_.max_speed_mps) {
-      r.status_reason = "implausible motion (" + std::to_string(est.T_cur_prev.translation().norm() / dt) + " m/s)";
-    } else {
-      motion_ok = true;
-    }
   }
 
   const bool first = !previous_ && !have_time_;
   if (motion_ok) {
     // ---- pose, covariance, filter
-    const Eigen::Isometry3d T_prev_cur_cam = est.T_cur_prev.inverse();
-    const Eigen::Isometry3d D = options_.T_base_camera * T_prev_cur_cam * T_cam_base;
+    const Eigen::Isometry3d T_src_cur = options_.T_base_camera * est.T_cur_prev.inverse() * T_cam_base;
     const Matrix6d Ad_bc = adjoint(options_.T_base_camera);
     r.delta_covariance = Ad_bc * est.covariance * Ad_bc.transpose();  // sign flip cancels in a covariance
-    const Matrix6d Ad_Dinv = adjoint(D.inverse());
-    pose_cov_body_ = Ad_Dinv * pose_cov_body_ * Ad_Dinv.transpose() + r.delta_covariance;
-    T_odom_base_ = T_odom_base_ * D;
+    // The source's own uncertainty carried to the current frame, plus this measurement: while
+    // the reference is kept, the covariance does not grow with the number of frames.
+    const Matrix6d Ad_inv = adjoint(T_src_cur.inverse());
+    pose_cov_body_ = Ad_inv * source->pose_cov_body * Ad_inv.transpose() + r.delta_covariance;
+    T_odom_base_ = source->T_odom_base * T_src_cur;
+    const bool from_previous = source == previous_.get();
+    const Eigen::Isometry3d D =
+        from_previous ? T_src_cur : Eigen::Isometry3d(previous_->T_odom_base.inverse() * T_odom_base_);
     r.T_prev_cur = D;
+    r.against_reference = !from_previous;
+    r.reference_age = int(frame->index - source->index);
     Vector6d z;
     z.head<3>() = D.translation() / dt;
     z.tail<3>() = rotation_vector(D.linear()) / dt;
     const Vector6d var = r.delta_covariance.diagonal() / (dt * dt);
     kalman_.update(z, var.cwiseMax(1e-8));
     for (size_t k = 0; k < pairs.size(); ++k)
-      if (est.inliers[k]) frame->track_ids[pairs[k].second] = previous_->track_ids[pairs[k].first];
+      if (est.inliers[k]) frame->track_ids[pairs[k].second] = source->track_ids[pairs[k].first];
     r.status = lost_ ? TrackingStatus::kReset : TrackingStatus::kOk;
     if (lost_) r.status_reason = "tracking re-established; pose continues from the last good pose";
     lost_ = false;
@@ -342,6 +416,8 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
   }
   for (auto& id : frame->track_ids)
     if (id < 0) id = next_track_id_++;
+  frame->T_odom_base = T_odom_base_;
+  frame->pose_cov_body = pose_cov_body_;
 
   // ---- keyframe selection
   bool keyframe = first || r.status == TrackingStatus::kReset;
@@ -362,18 +438,25 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
                overlap < options_.keyframe_min_overlap;
   }
   if (keyframe && r.status != TrackingStatus::kLost) {
-    keyframe_.id = next_keyframe_id_++;
-    keyframe_.t = t;
-    keyframe_.T_odom_base = T_odom_base_;
-    keyframe_.T_base_camera = options_.T_base_camera;
-    keyframe_.keypoints = frame->left.keypoints;
-    keyframe_.descriptors = frame->left.descriptors.clone();
-    keyframe_.binary = frame->left.binary;
-    keyframe_.points_camera = frame->points;
-    keyframe_.track_ids = frame->track_ids;
+    store_keyframe(*frame, fl, fr, stereo.left_rows, r.detector_threshold);
     keyframe_reference_tracks_ = -1;
   }
   r.is_keyframe = keyframe && r.status != TrackingStatus::kLost;
+
+  // ---- reference frame for the next one
+  bool new_reference = !options_.reference_tracking || !motion_ok || source != reference_.get();
+  if (!new_reference) {
+    if (reference_first_inliers_ < 0) reference_first_inliers_ = est.num_inliers;
+    const Eigen::Isometry3d T_ref_cur = reference_->T_odom_base.inverse() * T_odom_base_;
+    new_reference = T_ref_cur.translation().norm() > options_.reference_max_translation_m ||
+                    Eigen::AngleAxisd(T_ref_cur.linear()).angle() > options_.reference_max_rotation_rad;
+  }
+  // A lost frame becomes the reference too (thesis: tracking restarts from the frame after the
+  // loss, the pose continues from the last good one).
+  if (new_reference) {
+    reference_ = frame;
+    reference_first_inliers_ = -1;
+  }
 
   r.T_odom_base = T_odom_base_;
   const Matrix6d Ad_P = adjoint(T_odom_base_);
@@ -387,6 +470,45 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
   have_time_ = true;
   r.timings.total_ms = ms_since(t_start);
   return r;
+}
+
+void StereoOdometry::store_keyframe(const Frame& frame, const features::FeatureSet& fl, const features::FeatureSet& fr,
+                                    const std::vector<int>& frame_rows_in_left, double threshold_used) {
+  keyframe_.id = next_keyframe_id_++;
+  keyframe_.t = frame.t;
+  keyframe_.T_odom_base = frame.T_odom_base;
+  keyframe_.T_base_camera = options_.T_base_camera;
+  keyframe_.binary = frame.left.binary;
+  if (!(threshold_used < base_threshold_)) {  // tracking ran at the configured threshold
+    keyframe_.keypoints = frame.left.keypoints;
+    keyframe_.descriptors = frame.left.descriptors.clone();
+    keyframe_.points_camera = frame.points;
+    keyframe_.track_ids = frame.track_ids;
+    return;
+  }
+  // The adaptive threshold went below the configured one. The detector's extrema, bucketing and
+  // strongest-N selection all rank by response, so the features whose response clears the
+  // configured threshold are exactly the ones a fixed-threshold detector gives; matched among
+  // themselves they reproduce the fixed-threshold stereo points, whatever the adaptation did.
+  auto strong_rows = [&](const features::FeatureSet& s) {
+    std::vector<int> rows;
+    for (size_t k = 0; k < s.size(); ++k)
+      if (s.keypoints[k].response >= float(base_threshold_)) rows.push_back(int(k));
+    return rows;
+  };
+  const std::vector<int> strong_left = strong_rows(fl);
+  const StereoPoints sig = triangulate(select_rows(fl, strong_left), select_rows(fr, strong_rows(fr)));
+  // Track ids of the points tracking also used (same left feature), new ids for the others.
+  std::vector<int64_t> id_of_left(fl.size(), -1);
+  for (size_t k = 0; k < frame_rows_in_left.size(); ++k) id_of_left[frame_rows_in_left[k]] = frame.track_ids[k];
+  keyframe_.keypoints = sig.left.keypoints;
+  keyframe_.descriptors = sig.left.descriptors;
+  keyframe_.points_camera = sig.points;
+  keyframe_.track_ids.clear();
+  for (const int row : sig.left_rows) {
+    const int64_t id = id_of_left[strong_left[row]];
+    keyframe_.track_ids.push_back(id >= 0 ? id : next_track_id_++);
+  }
 }
 
 }  // namespace kestrel::stereo_odometry

@@ -281,3 +281,117 @@ TEST(StereoOdometry, AdaptiveThresholdFollowsTheDetectionCount) {
     EXPECT_DOUBLE_EQ(r.detector_threshold, base);
   }
 }
+
+namespace {
+/// The plane seen from `c` with independent sensor noise (sigma 2 grey levels) per image.
+std::pair<cv::Mat, cv::Mat> noisy_pair(const PlaneWorld& world, const Eigen::Vector3d& c, int seed) {
+  auto [l, r] = world.pair(c);
+  cv::RNG rng{uint64_t(seed)};
+  for (cv::Mat* img : {&l, &r}) {
+    cv::Mat noise(img->size(), CV_16SC1);
+    rng.fill(noise, cv::RNG::NORMAL, 0, 2.0);
+    cv::Mat sum;
+    img->convertTo(sum, CV_16SC1);
+    sum += noise;
+    sum.convertTo(*img, CV_8UC1);
+  }
+  return {l, r};
+}
+}  // namespace
+
+// A hovering camera (still, fresh sensor noise every frame) is measured against the first frame the
+// whole time, so its pose error stays that of one measurement instead of a random walk over frames
+// (the median over the frames: single measurements scatter by up to ~1.5 mm either way).
+TEST(StereoOdometry, HoveringCameraIsTrackedAgainstOneReferenceAndDoesNotDrift) {
+  PlaneWorld world;
+  if (world.texture.empty()) GTEST_SKIP() << "opencv-aloe missing";
+  const int kFrames = 60;
+  auto run = [&](bool reference_tracking, int* max_age) {
+    so::StereoOdometryOptions o;
+    o.reference_tracking = reference_tracking;
+    so::StereoOdometry vo(world.calib, o);
+    std::vector<double> errors;
+    *max_age = 0;
+    for (int k = 0; k < kFrames; ++k) {
+      const auto [l, r] = noisy_pair(world, Eigen::Vector3d::Zero(), 100 + k);
+      const auto res = vo.process(0.05 * k, l, r);
+      EXPECT_NE(res.status, so::TrackingStatus::kLost) << k << ": " << res.status_reason;
+      errors.push_back(res.T_odom_base.translation().norm());
+      *max_age = std::max(*max_age, res.reference_age);
+      if (reference_tracking && k >= 2) {
+        EXPECT_TRUE(res.against_reference) << k;
+      }
+    }
+    std::nth_element(errors.begin(), errors.begin() + kFrames / 2, errors.end());
+    return errors[kFrames / 2];
+  };
+  int age_ref = 0, age_f2f = 0;
+  const double drift_ref = run(true, &age_ref), drift_f2f = run(false, &age_f2f);
+  std::printf("hover %d frames: median position error %.3f mm against the reference, %.3f mm frame to frame\n",
+              kFrames, 1e3 * drift_ref, 1e3 * drift_f2f);
+  EXPECT_EQ(age_ref, kFrames - 1) << "every frame is measured against the first one";
+  EXPECT_EQ(age_f2f, 1);
+  EXPECT_LT(drift_ref, 0.5 * drift_f2f);
+  EXPECT_LT(drift_ref, 0.0005);
+}
+
+// In motion the reference is replaced once the motion since it exceeds the limit; the trajectory stays
+// as accurate as frame to frame.
+TEST(StereoOdometry, ReferenceSwitchesAfterTheMotionLimit) {
+  PlaneWorld world;
+  if (world.texture.empty()) GTEST_SKIP() << "opencv-aloe missing";
+  so::StereoOdometryOptions o;
+  o.reference_max_translation_m = 0.15;  // kStep is 5.5 cm per frame: a new reference every 3 frames
+  so::StereoOdometry vo(world.calib, o);
+  int max_age = 0, switches = 0;
+  so::OdometryResult r;
+  for (int k = 0; k < 20; ++k) {
+    const auto [l, rr] = world.pair(kStep * k);
+    r = vo.process(0.05 * k, l, rr);
+    ASSERT_EQ(r.status, so::TrackingStatus::kOk) << k << ": " << r.status_reason;
+    max_age = std::max(max_age, r.reference_age);
+    if (k > 0 && r.reference_age == 1) ++switches;
+  }
+  EXPECT_EQ(max_age, 3);
+  EXPECT_GE(switches, 5);
+  const Eigen::Vector3d expected = 19 * Eigen::Vector3d(kStep.z(), -kStep.x(), -kStep.y());
+  EXPECT_LT((r.T_odom_base.translation() - expected).norm(), 0.03 * expected.norm());
+}
+
+// With the adaptive threshold on, tracking uses more (weaker) features, but a keyframe's signature for
+// SLAM is exactly what the configured threshold gives for that image: the same as a fixed-threshold VO
+// that sees the image as its first frame, whatever the adaptation did before.
+TEST(StereoOdometry, KeyframeSignatureIsThatOfTheConfiguredThreshold) {
+  PlaneWorld world;
+  if (world.texture.empty()) GTEST_SKIP() << "opencv-aloe missing";
+  so::StereoOdometryOptions adaptive;
+  adaptive.target_detections = 5000;  // more than the plane gives: the threshold keeps dropping
+  adaptive.keyframe_translation_m = 0.1;
+  adaptive.features.max_features = 0;  // no strongest-N cap or bucketing: a lower threshold adds points
+  adaptive.features.bucketing = {0, 0};
+  so::StereoOdometryOptions configured = adaptive;
+  configured.target_detections = 0;
+  so::StereoOdometry vo(world.calib, adaptive);
+  const double base = vo.options().features.surf.hessian_threshold;
+  int compared = 0;
+  for (int k = 0; k < 12; ++k) {
+    const auto [l, rr] = world.pair(kStep * k);
+    const auto r = vo.process(0.05 * k, l, rr);
+    ASSERT_NE(r.status, so::TrackingStatus::kLost) << k << ": " << r.status_reason;
+    if (!r.is_keyframe || !(r.detector_threshold < base)) continue;
+    so::StereoOdometry fixed(world.calib, configured);
+    fixed.process(0.0, l, rr);
+    const so::Keyframe &got = vo.last_keyframe(), &want = fixed.last_keyframe();
+    EXPECT_GT(r.stereo_matches, int(got.keypoints.size())) << "tracking used the lower threshold's extra points";
+    ASSERT_EQ(got.keypoints.size(), want.keypoints.size()) << k;
+    ASSERT_EQ(got.points_camera.size(), got.keypoints.size());
+    ASSERT_EQ(got.track_ids.size(), got.keypoints.size());
+    for (size_t i = 0; i < want.keypoints.size(); ++i) {
+      EXPECT_EQ(got.keypoints[i].pt, want.keypoints[i].pt) << k << " " << i;
+      EXPECT_TRUE(got.points_camera[i].isApprox(want.points_camera[i])) << k << " " << i;
+    }
+    EXPECT_EQ(cv::norm(got.descriptors, want.descriptors, cv::NORM_INF), 0.0) << k;
+    ++compared;
+  }
+  EXPECT_GE(compared, 3) << "keyframes taken while the threshold was adapted";
+}

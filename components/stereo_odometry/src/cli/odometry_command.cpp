@@ -46,6 +46,7 @@ vo::StereoOdometryOptions options_from_args(kestrel::cli::Args& args) {
   o.features.surf.initial_step = int(args.get_int("surf-step", o.features.surf.initial_step));
   o.estimator.inlier_threshold_px = args.get_double("inlier-px", o.estimator.inlier_threshold_px);
   o.search_radius_px = args.get_double("search-radius", o.search_radius_px);
+  o.reference_tracking = !args.flag("frame-to-frame");
   try {
     o.validate();
     kf::FeatureExtractor probe(o.features);
@@ -85,7 +86,7 @@ void add_errors(const kestrel::Trajectory& est, const kestrel::Trajectory& gt, d
 }
 
 int run_odometry(const std::vector<std::string>& argv) {
-  kestrel::cli::Args args(argv, {"json", "camera-base"});
+  kestrel::cli::Args args(argv, {"json", "camera-base", "frame-to-frame"});
   const std::string dataset = args.require("dataset");
   const std::string format = args.get("format", "");
   const std::string out = args.require("out");
@@ -115,7 +116,7 @@ int run_odometry(const std::vector<std::string>& argv) {
              "detect_ms,describe_ms,match_ms,estimate_ms,total_ms,x,y,z,vx,vy,vz,wx,wy,wz,detected_left,"
              "surf_threshold\n";
   }
-  int resets = 0, lost = 0, keyframes = 0, retried = 0;
+  int resets = 0, lost = 0, keyframes = 0, retried = 0, against_reference = 0, max_reference_age = 0;
   std::vector<double> vo_ms;
   kestrel::Progress progress("odometry", n, json);
   const auto wall0 = std::chrono::steady_clock::now();
@@ -126,6 +127,8 @@ int run_odometry(const std::vector<std::string>& argv) {
     resets += r.status == vo::TrackingStatus::kReset;
     lost += r.status == vo::TrackingStatus::kLost;
     retried += r.retried;
+    against_reference += r.against_reference;
+    max_reference_age = std::max(max_reference_age, r.reference_age);
     keyframes += r.is_keyframe;
     trajectory.push_back({f.t, r.T_odom_base});
     if (stats) {
@@ -155,6 +158,9 @@ int run_odometry(const std::vector<std::string>& argv) {
                    {"lost", lost},
                    {"resets", resets},
                    {"retried_from_zero_motion", retried},
+                   {"reference_tracking", options.reference_tracking},
+                   {"against_reference", against_reference},
+                   {"max_reference_age", max_reference_age},
                    {"keyframes", keyframes},
                    {"vo_ms_median", median(vo_ms)},
                    {"wall_s_including_io_and_rectification", wall_s},
@@ -302,6 +308,8 @@ KESTREL_REGISTER_COMMAND(
     "                     --out est.tum [--stats stats.csv] [--groundtruth gt.tum] [--frames N]\n"
     "                     [--segment 5] [--max-features N] [--min-inliers N] [--camera-base] [--json]\n"
     "                     [--target-detections 800] [--reference-focal 420] [--surf-step 2] [--inlier-px 2] [--search-radius 80]\n"
+    "                     [--frame-to-frame]\n"
+    "--frame-to-frame: measure every frame against the previous one instead of the reference frame;\n"
     "--target-detections: adaptive SURF threshold target per image (0 = fixed threshold);\n"
     "--reference-focal: focal length (px) the pixel sizes (windows, inlier threshold) are given for,\n"
     "scaled by fx / reference (0 = as given).\n"

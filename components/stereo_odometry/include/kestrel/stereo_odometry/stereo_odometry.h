@@ -63,8 +63,24 @@ struct StereoOdometryOptions {
   /// default: a threshold that depends on the frames before makes a later session's keyframes
   /// describe the same place with other keypoints, and relocalisation against a saved map failed
   /// (slam_integration_test); the 320x240 drift fix is the focal scaling above, not this.
+  /// Keypoints, descriptors and points handed to SLAM (last_keyframe()) always come from the
+  /// configured threshold: the features of the adapted threshold whose response clears it,
+  /// stereo-matched among themselves, i.e. exactly what a fixed-threshold VO would produce, so
+  /// a keyframe's signature does not depend on the frames before it.
   int target_detections = 0;
   double min_threshold_fraction = 1.0 / 16;
+  /// Keyframe-referenced tracking (docs/odometry.md "Reference frame"): each frame is matched
+  /// against the reference frame R and its pose is T_odom_R * T_R_cur, so while the vehicle
+  /// hovers no frame-to-frame noise is integrated. The reference is exhausted, and the frame
+  /// is matched against the previous frame instead and becomes the new reference, when
+  /// matching against R gives fewer inliers than max(min_inliers, reference_min_inlier_fraction
+  /// x the inliers of the first frame after R). The current frame also becomes the reference
+  /// after more than reference_max_translation_m or reference_max_rotation_rad of motion since
+  /// R (wide baselines cost matches). false: frame-to-frame (R is always the previous frame).
+  bool reference_tracking = true;
+  double reference_min_inlier_fraction = 0.5;
+  double reference_max_translation_m = 1.0;
+  double reference_max_rotation_rad = 0.35;  ///< ~20 deg
   double circle_ratio = 0.9;             ///< ratio test of the circular R_t -> R_{t-1} match
   double min_depth_m = 0.2, max_depth_m = 40;  ///< triangulated points outside are dropped
   MotionEstimatorOptions estimator;
@@ -100,12 +116,16 @@ struct OdometryResult {
   Vector6d twist = Vector6d::Zero();
   /// REP-103 order (x, y, z, rotX, rotY, rotZ). pose_covariance: accumulated, expressed in
   /// odom (as nav_msgs/Odometry pose); twist_covariance: base_link; delta_covariance: the
-  /// frame-to-frame motion (right perturbation in the current base frame) from the
-  /// Gauss-Newton normal matrix.
+  /// motion measurement of this frame (right perturbation in the current base frame) from the
+  /// Gauss-Newton normal matrix: of the motion since the frame it was matched against (the
+  /// reference or the previous frame), so a sum over frames is conservative under
+  /// reference_tracking. pose_covariance propagates the reference's covariance instead and does
+  /// not grow while the reference is kept.
   Matrix6d pose_covariance = Matrix6d::Zero();
   Matrix6d twist_covariance = Matrix6d::Identity();
   Matrix6d delta_covariance = Matrix6d::Zero();
-  /// Motion since the previous processed frame: pose of the current base in the previous base.
+  /// Motion since the previous processed frame: pose of the current base in the previous base
+  /// (also under reference_tracking; the Kalman filter is fed with it).
   Eigen::Isometry3d T_prev_cur = Eigen::Isometry3d::Identity();
   TrackingStatus status = TrackingStatus::kOk;
   std::string status_reason;   ///< why lost/reset (empty when ok)
@@ -113,6 +133,11 @@ struct OdometryResult {
   /// The prior-guided matching failed and the frame was matched again from zero motion with
   /// a doubled window (abrupt motion change); the result is from that second attempt.
   bool retried = false;
+  /// The motion was measured against the reference frame (reference_tracking); false: against
+  /// the previous frame (the first frame after a reference switch, a fallback, frame-to-frame).
+  bool against_reference = false;
+  /// Frames from the frame the motion was measured against to this one (1 = the previous one).
+  int reference_age = 0;
   int features_left = 0, features_right = 0, stereo_matches = 0, temporal_matches = 0;
   int inliers = 0;
   double rms_px = 0;
@@ -122,7 +147,8 @@ struct OdometryResult {
 };
 
 /// What SLAM needs from a keyframe: left-image features with descriptors and their 3D
-/// points in the keyframe's camera frame, plus the pose.
+/// points in the keyframe's camera frame, plus the pose. The features are those of the
+/// configured SURF threshold even when tracking adapts it (see target_detections).
 struct Keyframe {
   int64_t id = -1;
   double t = 0;
@@ -155,20 +181,35 @@ class StereoOdometry {
 
  private:
   struct Frame;
-  /// Temporal matching of `frame` against previous_ in a window of `radius` px around the
-  /// projection through `prior`, the circular check, and RANSAC + LM. Adds to timings'
-  /// match/estimate; returns the number of circular matches.
+  struct StereoPoints;
   /// Moves the SURF threshold towards options_.target_detections (see there).
   void adapt_threshold(double detections_per_image);
-  size_t track(const Frame& frame, const Eigen::Isometry3d& prior, double radius,
+  /// Stereo matching within the disparity range of [min_depth_m, max_depth_m] and triangulation.
+  StereoPoints triangulate(const features::FeatureSet& left, const features::FeatureSet& right) const;
+  /// Temporal matching of `frame` against `source` in a window of `radius` px around the
+  /// projection through `prior` (camera motion T_cur_source), the circular check, and RANSAC +
+  /// LM. Adds to timings' match/estimate; returns the number of circular matches.
+  size_t track(const Frame& frame, const Frame& source, const Eigen::Isometry3d& prior, double radius,
                std::vector<std::pair<int, int>>* pairs, MotionEstimate* est, OdometryTimings* timings);
+  /// track() around `prior`; when that gives fewer than min_inliers, once more around
+  /// `no_motion` (the source-relative pose of the previous frame) with a doubled window.
+  size_t track_with_retry(const Frame& frame, const Frame& source, const Eigen::Isometry3d& prior,
+                          const Eigen::Isometry3d& no_motion, double radius, std::vector<std::pair<int, int>>* pairs,
+                          MotionEstimate* est, OdometryResult* r);
+  /// Inliers a frame matched against reference_ needs for its result to be used.
+  int reference_min_inliers() const;
+  /// Fills keyframe_ from this frame's features at the configured SURF threshold.
+  void store_keyframe(const Frame& frame, const features::FeatureSet& left, const features::FeatureSet& right,
+                      const std::vector<int>& frame_rows_in_left, double threshold_used);
   StereoCamera camera_;
   StereoCalibration calibration_;
   StereoOdometryOptions options_;
   features::FeatureExtractor extractor_;
   MotionEstimator estimator_;
   ConstantAccelerationKalman kalman_;
-  std::unique_ptr<Frame> previous_;
+  std::shared_ptr<const Frame> previous_;
+  std::shared_ptr<const Frame> reference_;  // == previous_ right after a switch
+  int reference_first_inliers_ = -1;         // inliers of the first frame matched against reference_
   Keyframe keyframe_;
   Eigen::Isometry3d T_odom_base_;
   Matrix6d pose_cov_body_ = Matrix6d::Zero();
