@@ -1,3 +1,11 @@
+# The soak's clearance finding without DDS: a recorded soak flight replayed through the soak's
+# camera, stereo depth and mapper settings; the planner's grid must block where it came too close.
+if(TARGET kestrel_stereo_sim AND TARGET kestrel_stereo_depth AND TARGET kestrel_octomap_mapper AND
+   TARGET kestrel_dstar_planner)
+  kestrel_test(soak_map_test SOURCES soak_map_test.cpp
+    DEPS kestrel_stereo_sim kestrel_stereo_depth kestrel_octomap_mapper kestrel_dstar_planner)
+endif()
+
 # Real-time soak of the mission with the vehicle flying (issue 11 item 4). Ten minutes by default
 # ($KESTREL_SOAK_MINUTES, max 12: the legs of launch/soak_mission.yaml), so `long` and `soak`: run it with tools/soak.sh [minutes].
 if(NOT (TARGET kestrel_stereo_sim_component AND TARGET kestrel_stereo_depth_component AND

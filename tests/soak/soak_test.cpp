@@ -90,7 +90,7 @@ double quantile(std::vector<double> v, double q) {
 double median(std::vector<double> v) { return quantile(std::move(v), 0.5); }
 
 // Positive number from the environment, or `fallback` when unset; anything else is an InputError.
-double env_seconds_or_minutes(const char* name, double fallback, double max_value) {
+double env_positive(const char* name, double fallback, double max_value) {
   const char* text = std::getenv(name);
   if (!text || !*text) return fallback;
   char* end = nullptr;
@@ -130,10 +130,62 @@ struct StatsSample {
   double last_ms;
 };
 
+// The nearest surface of the world to p: its signed distance (m) and name ("ground" or the object).
+std::pair<double, std::string> nearest_surface(const sim::World& world, const Eigen::Vector3d& p) {
+  double best = world.ground_material() >= 0 ? p.z() - world.ground_height() : INFINITY;
+  std::string name = "ground";
+  for (const sim::Primitive& prim : world.static_primitives()) {
+    const double d = sim::signed_distance(prim, p);
+    if (d >= best) continue;
+    best = d;
+    name = prim.object >= 0 ? world.objects()[prim.object].name : "primitive";
+  }
+  return {best, name};
+}
+
+// Closest distance (m) from p to the polyline `path`, and the index of the segment's start.
+std::pair<double, size_t> distance_to_path(const std::vector<Eigen::Vector3d>& path, const Eigen::Vector3d& p) {
+  if (path.empty()) return {INFINITY, 0};
+  double best = (path[0] - p).norm();
+  size_t at = 0;
+  for (size_t i = 0; i + 1 < path.size(); ++i) {
+    const Eigen::Vector3d d = path[i + 1] - path[i];
+    const double len2 = d.squaredNorm();
+    const double u = len2 > 0 ? std::clamp((p - path[i]).dot(d) / len2, 0.0, 1.0) : 0.0;
+    const double dist = (path[i] + u * d - p).norm();
+    if (dist < best) best = dist, at = i;
+  }
+  return {best, at};
+}
+
+// The state of the loop at the lowest clearance of one close pass (the true position closer than
+// the logging threshold to a surface), to tell a bad map/plan from a follower leaving a good path.
+struct ClearanceEvent {
+  double t = 0;                // mono_s() of the lowest point
+  double start_t = 0, end_t = 0;  // the pass: first and last sample below the threshold
+  Eigen::Vector3d p_map = Eigen::Vector3d::Zero();
+  double clearance_m = INFINITY;
+  std::string surface;          // nearest surface
+  int status = -1;              // last /planner/status code and its detail, age
+  std::string status_detail;
+  double status_age_s = NAN;
+  double since_valid_s = NAN;   // time since the last PATH_VALID status
+  size_t path_points = 0;       // the last NON-EMPTY /planner/path (what the vehicle may still fly)
+  double path_age_s = NAN;
+  double path_min_clearance_m = NAN;  // of the path's samples, to the true world
+  std::string path_min_surface;
+  double off_path_m = NAN;            // vehicle to that path
+  double path_start_offset_m = NAN;   // vehicle to the path's first point (start of the plan)
+  Eigen::Vector3d cmd = Eigen::Vector3d::Zero();  // last /cmd_vel linear, map frame
+  Eigen::Vector3d goal = Eigen::Vector3d::Zero();
+};
+
 // Everything seen over DDS, with arrival times on this process' monotonic clock.
 class Watch {
  public:
-  Watch() {
+  // Close passes are logged below $KESTREL_SOAK_CLEARANCE_LOG_M (default: the mission's pass limit).
+  explicit Watch(const sim::World& world)
+      : world_(world), log_below_m_(env_positive("KESTREL_SOAK_CLEARANCE_LOG_M", 1.0, 100.0)) {
     gt_sub_ = std::make_unique<rt::Subscription<OdomMsg>>(
         context_, "rt/sim/ground_truth", rt::Qos::state(), &strand_, [this](const rt::MessagePtr<OdomMsg>& m) {
           std::lock_guard<std::mutex> lock(mutex_);
@@ -184,11 +236,18 @@ class Watch {
           last_replans_ = m->replans;
           ++status_count_;
           ++status_codes_[m->status];
+          last_status_ = m->status;
+          last_status_detail_ = rt::get_string(m->detail);
+          last_status_t_ = mono_s();
+          if (m->status == kestrel_msg_PlannerStatus_Constants_PATH_VALID) last_valid_t_ = last_status_t_;
         });
     path_sub_ = std::make_unique<rt::Subscription<PathMsg>>(
-        context_, "rt/planner/path", rt::Qos::state(), &strand_, [this](const rt::MessagePtr<PathMsg>&) {
+        context_, "rt/planner/path", rt::Qos::state(), &strand_, [this](const rt::MessagePtr<PathMsg>& m) {
           std::lock_guard<std::mutex> lock(mutex_);
           ++path_count_;
+          if (m->poses._length == 0) return;
+          last_path_ = rt::path_points(*m, "planner/path");
+          last_path_t_ = mono_s();
         });
     stats_sub_ = std::make_unique<rt::Subscription<StatsMsg>>(
         context_, "rt/kestrel/stats", rt::Qos::state(), &strand_, [this](const rt::MessagePtr<StatsMsg>& m) {
@@ -204,7 +263,10 @@ class Watch {
     vehicle_sub_ = std::make_unique<rt::Subscription<PoseMsg>>(
         context_, "rt/sim/vehicle_pose", rt::Qos::state(), &strand_, [this](const rt::MessagePtr<PoseMsg>& m) {
           std::lock_guard<std::mutex> lock(mutex_);
-          vehicle_.push_back({mono_s(), rt::to_isometry(m->pose, "vehicle_pose").translation()});
+          const Eigen::Isometry3d T = rt::to_isometry(m->pose, "vehicle_pose");
+          vehicle_.push_back({mono_s(), T.translation()});
+          vehicle_yaw_.push_back(std::atan2(T.linear()(1, 0), T.linear()(0, 0)));
+          track_clearance(vehicle_.back());
         });
     // vehicle_sim publishes the next goal when it reaches one: each sample is a goal reached.
     goal_sub_ = std::make_unique<rt::Subscription<PoseMsg>>(
@@ -218,6 +280,7 @@ class Watch {
           std::lock_guard<std::mutex> lock(mutex_);
           const auto& v = m->twist.linear;
           cmds_.push_back({mono_s(), v.x == 0 && v.y == 0 && v.z == 0 && m->twist.angular.z == 0});
+          last_cmd_ = Eigen::Vector3d(v.x, v.y, v.z);
         });
   }
 
@@ -226,6 +289,7 @@ class Watch {
   std::vector<Arrival> odom_, deltas_, status_;
   std::vector<Position> vo_error_;  // p_map = VO position - true position of the same stamp
   std::vector<Position> vehicle_, goals_;
+  std::vector<double> vehicle_yaw_;  // rad about +z, one per vehicle_ sample
   std::vector<std::pair<double, bool>> cmds_;  // arrival, zero command
   std::vector<StatsSample> stats_;
   std::map<uint64_t, uint64_t> delta_last_;  // session -> last sequence
@@ -234,8 +298,51 @@ class Watch {
   int64_t last_status_stamp_ = 0;
   std::map<int, uint64_t> status_codes_;
   std::ostringstream gap_log_;
+  std::vector<ClearanceEvent> close_passes_;  // closed passes below the logging threshold
+  double log_below_m() const { return log_below_m_; }
+
+  // Ends a pass still open at the end of the run.
+  void close_open_pass() {
+    if (in_pass_) close_passes_.push_back(pass_);
+    in_pass_ = false;
+  }
 
  private:
+  void track_clearance(const Position& s) {
+    const auto [clearance, surface] = nearest_surface(world_, s.p_map);
+    if (clearance >= log_below_m_) {
+      close_open_pass();
+      return;
+    }
+    if (!in_pass_) {
+      pass_ = ClearanceEvent{};
+      pass_.start_t = s.t;
+      in_pass_ = true;
+    }
+    pass_.end_t = s.t;
+    if (clearance >= pass_.clearance_m) return;
+    ClearanceEvent& e = pass_;
+    e.t = s.t;
+    e.p_map = s.p_map;
+    e.clearance_m = clearance;
+    e.surface = surface;
+    e.status = last_status_;
+    e.status_detail = last_status_detail_;
+    e.status_age_s = s.t - last_status_t_;
+    e.since_valid_s = s.t - last_valid_t_;
+    e.path_points = last_path_.size();
+    e.path_age_s = s.t - last_path_t_;
+    e.path_min_clearance_m = INFINITY;
+    for (const Eigen::Vector3d& q : last_path_) {
+      const auto [c, name] = nearest_surface(world_, q);
+      if (c < e.path_min_clearance_m) e.path_min_clearance_m = c, e.path_min_surface = name;
+    }
+    e.off_path_m = distance_to_path(last_path_, s.p_map).first;
+    e.path_start_offset_m = last_path_.empty() ? NAN : (last_path_.front() - s.p_map).norm();
+    e.cmd = last_cmd_;
+    e.goal = goals_.empty() ? Eigen::Vector3d::Zero() : goals_.back().p_map;
+  }
+
   Arrival arrival(int64_t image_stamp_ns) {
     const double t = mono_s();
     const auto it = frame_arrival_.find(image_stamp_ns);
@@ -245,6 +352,16 @@ class Watch {
     for (auto it = frame_arrival_.begin(); it != frame_arrival_.end();)
       it = it->second.t < before ? frame_arrival_.erase(it) : std::next(it);
   }
+
+  const sim::World& world_;
+  const double log_below_m_;
+  bool in_pass_ = false;
+  ClearanceEvent pass_;
+  int last_status_ = -1;
+  std::string last_status_detail_;
+  double last_status_t_ = NAN, last_valid_t_ = NAN, last_path_t_ = NAN;
+  std::vector<Eigen::Vector3d> last_path_;
+  Eigen::Vector3d last_cmd_ = Eigen::Vector3d::Zero();
 
   rt::Context context_;
   rt::Strand strand_{"soak_watch", context_.participant()};
@@ -368,21 +485,75 @@ int collisions(const std::vector<Position>& trajectory, const sim::World& world,
   return n;
 }
 
+// Every close pass to clearance_passes.csv (times relative to t0), the worst ones on stdout. Call
+// with watch.mutex_ held.
+void write_close_passes(Watch& watch, double t0, const std::string& out_dir, nlohmann::json* summary) {
+  watch.close_open_pass();
+  std::vector<ClearanceEvent> passes = watch.close_passes_;
+  std::ofstream csv(out_dir + "/clearance_passes.csv");
+  csv << "t_s,start_s,end_s,x,y,z,clearance_m,surface,status,status_detail,status_age_s,since_valid_s,path_points,"
+         "path_age_s,path_min_clearance_m,path_min_surface,off_path_m,path_start_offset_m,cmd_x,cmd_y,cmd_z,"
+         "goal_x,goal_y,goal_z\n";
+  for (const ClearanceEvent& e : passes)
+    csv << e.t - t0 << ',' << e.start_t - t0 << ',' << e.end_t - t0 << ',' << e.p_map.x() << ',' << e.p_map.y()
+        << ',' << e.p_map.z() << ',' << e.clearance_m << ',' << e.surface << ',' << e.status << ",\""
+        << e.status_detail << "\"," << e.status_age_s << ',' << e.since_valid_s << ',' << e.path_points << ','
+        << e.path_age_s << ',' << e.path_min_clearance_m << ',' << e.path_min_surface << ',' << e.off_path_m << ','
+        << e.path_start_offset_m << ',' << e.cmd.x() << ',' << e.cmd.y() << ',' << e.cmd.z() << ','
+        << e.goal.x() << ',' << e.goal.y() << ',' << e.goal.z() << '\n';
+  std::sort(passes.begin(), passes.end(),
+            [](const ClearanceEvent& a, const ClearanceEvent& b) { return a.clearance_m < b.clearance_m; });
+  std::printf("close passes (true clearance < %.2f m): %zu; the lowest (all in %s/clearance_passes.csv):\n",
+              watch.log_below_m(), passes.size(), out_dir.c_str());
+  for (size_t i = 0; i < passes.size() && i < 8; ++i) {
+    const ClearanceEvent& e = passes[i];
+    std::printf("  t %.1f s (%.1f s below) at (%.2f, %.2f, %.2f): %.2f m to %s; status %d '%s' %.2f s old, "
+                "last valid %.2f s ago; path %zu pts %.2f s old, its min clearance %.2f m (%s), vehicle %.2f m "
+                "off it, %.2f m from its start; cmd (%.2f, %.2f, %.2f)\n",
+                e.t - t0, e.end_t - e.start_t, e.p_map.x(), e.p_map.y(), e.p_map.z(), e.clearance_m,
+                e.surface.c_str(), e.status, e.status_detail.c_str(), e.status_age_s, e.since_valid_s,
+                e.path_points, e.path_age_s, e.path_min_clearance_m, e.path_min_surface.c_str(), e.off_path_m,
+                e.path_start_offset_m, e.cmd.x(), e.cmd.y(), e.cmd.z());
+  }
+  (*summary)["flight"]["close_passes"] = passes.size();
+}
+
+// Lowest clearance (m, ground included) of the true trajectory once it has first been `limit_m`
+// clear of every surface: the world starts the vehicle 0.5 m above the ground, so the take-off
+// climb is necessarily closer than any sensible limit and says nothing about the planner or follower.
+// A vehicle that never got that clear gets the lowest clearance of the whole flight.
+double clearance_after_takeoff(const std::vector<Position>& trajectory, const sim::World& world, double limit_m,
+                               double t0) {
+  double lowest = INFINITY, lowest_overall = INFINITY;
+  bool airborne = false;
+  for (const Position& s : trajectory) {
+    if (s.t < t0) continue;
+    const double c = world.signed_distance(s.p_map);
+    lowest_overall = std::min(lowest_overall, c);
+    airborne = airborne || c >= limit_m;
+    if (airborne) lowest = std::min(lowest, c);
+  }
+  return airborne ? lowest : lowest_overall;
+}
+
 TEST(Soak, RealTimeMissionKeepsMemoryLatencyAndReliableTopicsSteady) {
   if (!std::ifstream(kLaunch) || !std::ifstream(kMission)) GTEST_SKIP() << "run from the repository root";
-  const double minutes = env_seconds_or_minutes("KESTREL_SOAK_MINUTES", 10.0, kMaxMinutes);
+  const double minutes = env_positive("KESTREL_SOAK_MINUTES", 10.0, kMaxMinutes);
   const double run_s = 60.0 * minutes;
   // The brief's warm-up: the first 2 minutes of a 10-minute run, i.e. 20 %.
-  const double warmup_s = env_seconds_or_minutes("KESTREL_SOAK_WARMUP_S", 0.2 * run_s, run_s * 0.8);
+  const double warmup_s = env_positive("KESTREL_SOAK_WARMUP_S", 0.2 * run_s, run_s * 0.8);
   const double window_s = std::max(10.0, 0.1 * run_s);  // RSS is compared as medians over windows this long
   const char* bin_env = std::getenv("KESTREL_BINARY_DIR");
   const std::string out_dir = std::string(bin_env ? bin_env : "build") + "/soak";
   std::filesystem::create_directories(out_dir);
   const std::string launch_path = std::filesystem::absolute(kLaunch).string();
   const sim::World world = sim::World::load(sim::resolve_world_path(kWorld));
-  const double vehicle_radius_m = Parameters::from_file(kMission).child("vehicle").get_double("radius_m", 0.35);
+  const Parameters mission = Parameters::from_file(kMission);
+  const double vehicle_radius_m = mission.child("vehicle").get_double("radius_m", 0.35);
+  // The mission's own pass limit (the in-process missions are held to it too).
+  const double min_clearance_m = mission.child("pass").get_double("min_clearance_m", 1.0);
 
-  Watch watch;
+  Watch watch(world);
   Child launch = spawn({kestrel_bin(), "launch", launch_path}, out_dir + "/launch.log");
   std::map<std::string, pid_t> pids;
   ASSERT_TRUE(eventually(
@@ -540,14 +711,33 @@ TEST(Soak, RealTimeMissionKeepsMemoryLatencyAndReliableTopicsSteady) {
       if (std::isfinite(m.min_clearance_m)) clearance = std::min(clearance, m.min_clearance_m);
     }
     const int hits = collisions(watch.vehicle_, world, vehicle_radius_m, t0);
+    const double airborne_clearance = clearance_after_takeoff(watch.vehicle_, world, min_clearance_m, t0);
     // The first goal is published at take-off, every other one when the previous was reached.
     const size_t reached = watch.goals_.empty() ? 0 : watch.goals_.size() - 1;
     summary["flight"] = {{"flown_m", flown}, {"goals_reached", reached}, {"min_clearance_m", clearance},
-                         {"collisions", hits}, {"vehicle_radius_m", vehicle_radius_m}};
+                         {"collisions", hits}, {"vehicle_radius_m", vehicle_radius_m},
+                         {"min_clearance_after_takeoff_m", airborne_clearance}};
     std::printf("\nflight: %.0f m flown, %zu goals reached, min clearance %.2f m, %d collisions; camera %.1f "
                 "frames/s over the run\n",
                 flown, reached, clearance, hits, frames_total / run_s);
+    write_close_passes(watch, t0, out_dir, &summary);
+    // The true flight at 10 Hz (t, x, y, z, yaw): replayable offline (tests/soak/soak_map_test.cpp).
+    std::ofstream traj(out_dir + "/trajectory.csv");
+    traj << "t_s,x,y,z,yaw_rad\n";
+    double next_t = -INFINITY;
+    for (size_t i = 0; i < watch.vehicle_.size(); ++i) {
+      const Position& s = watch.vehicle_[i];
+      if (s.t < next_t) continue;
+      next_t = s.t + 0.1;
+      traj << s.t - t0 << ',' << s.p_map.x() << ',' << s.p_map.y() << ',' << s.p_map.z() << ','
+           << watch.vehicle_yaw_[i] << '\n';
+    }
+    std::printf("min clearance after take-off %.2f m (limit: the mission's pass.min_clearance_m %.2f m)\n",
+                airborne_clearance, min_clearance_m);
     EXPECT_EQ(hits, 0) << "the true trajectory came within " << vehicle_radius_m << " m of a surface";
+    EXPECT_GE(airborne_clearance, min_clearance_m)
+        << "after take-off the true trajectory came within " << airborne_clearance
+        << " m of a surface (clearance_passes.csv says where, and what the plan and map were)";
     EXPECT_GE(reached, 1u) << "the vehicle never reached a goal";
   }
 

@@ -49,8 +49,13 @@ processes:
     components:
       - type: octomap_mapper
         name: octomap_mapper
+        # dynamic_clear_log_odds 0 (plain OctoMap misses): experiment1 is static, nothing walks away,
+        # and the mapper's default boosted miss (-2.0, for people) erased the iron structure's thin
+        # wing plates, which the vehicle flies past at their height: two grazing frames undid any
+        # number of hits, the planner then planned through them and every return leg passed
+        # 0.36-0.89 m from the wing (issue 11; tests/soak/README.md "Clearance", soak_map_test).
         parameters: {resolution: 0.1, max_range: 7.0, threads: 1, snapshot_period_s: 2, publish_octomap_full: false,
-                     pose_topic: /sim/ground_truth}
+                     pose_topic: /sim/ground_truth, dynamic_clear_log_odds: 0.0}
   - name: planner
     components:
       - type: dstar_planner
