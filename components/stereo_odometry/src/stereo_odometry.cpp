@@ -106,6 +106,7 @@ void StereoOdometryOptions::validate() const {
   need(reference_min_inlier_fraction >= 0 && reference_min_inlier_fraction <= 1, "reference_min_inlier_fraction");
   need(reference_max_translation_m > 0, "reference_max_translation_m");
   need(reference_max_rotation_rad > 0, "reference_max_rotation_rad");
+  need(reference_gate_chi2 > 0, "reference_gate_chi2");
   need(T_base_camera.matrix().allFinite() && initial_pose.matrix().allFinite(), "T_base_camera/initial_pose");
 }
 
@@ -132,6 +133,7 @@ struct StereoOdometry::Frame {
   std::vector<int64_t> track_ids;
   Eigen::Isometry3d T_odom_base = Eigen::Isometry3d::Identity();  // the pose reported for it
   Matrix6d pose_cov_body = Matrix6d::Zero();                      // its accumulated covariance
+  Matrix6d cov_since_reference = Matrix6d::Zero();  // of its pose relative to the reference it was measured against
 };
 
 namespace {
@@ -343,38 +345,79 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
   MotionEstimate est;
   std::vector<std::pair<int, int>> pairs;  // (source row, cur row)
   const Frame* source = nullptr;
+  Matrix6d cov_since_reference = Matrix6d::Zero();  // of this frame's pose relative to reference_
   if (previous_) {
     const double radius = options_.search_radius_px * (lost_ ? 2.0 : 1.0);
-    std::vector<const Frame*> sources;
-    if (reference_ && reference_ != previous_) sources.push_back(reference_.get());
-    sources.push_back(previous_.get());
-    for (const Frame* src : sources) {
-      const bool is_previous = src == previous_.get();
+    struct Attempt {
+      bool ok = false;
+      MotionEstimate est;
+      std::vector<std::pair<int, int>> pairs;
+      std::string reason;
+      Eigen::Isometry3d T_odom_cur;  // the pose it gives (valid when ok)
+      Matrix6d cov = Matrix6d::Zero();  // of the measurement, base frame (right perturbation)
+    };
+    const Matrix6d Ad_bc = adjoint(options_.T_base_camera);
+    auto attempt = [&](const Frame& src) {
+      const bool is_previous = &src == previous_.get();
       // Pose of the previous frame in the source (identity for the previous frame itself, kept
       // exact so frame-to-frame tracking is unchanged by the reference bookkeeping).
       const Eigen::Isometry3d T_src_prev =
-          is_previous ? Eigen::Isometry3d::Identity() : Eigen::Isometry3d(src->T_odom_base.inverse() * previous_->T_odom_base);
+          is_previous ? Eigen::Isometry3d::Identity() : Eigen::Isometry3d(src.T_odom_base.inverse() * previous_->T_odom_base);
       const Eigen::Isometry3d no_motion = is_previous ? Eigen::Isometry3d::Identity() : camera_motion(T_src_prev);
       const Eigen::Isometry3d prior = have_prediction ? camera_motion(T_src_prev * D_pred) : no_motion;
-      MotionEstimate e;
-      std::vector<std::pair<int, int>> p;
-      const size_t num_corr = track_with_retry(*frame, *src, prior, no_motion, radius, &p, &e, &r);
+      Attempt a;
+      const size_t num_corr = track_with_retry(*frame, src, prior, no_motion, radius, &a.pairs, &a.est, &r);
       const int needed = is_previous ? options_.min_inliers : reference_min_inliers();
-      const double span = t - src->t;
-      pairs.swap(p);
-      est = e;
-      if (!e.success || e.num_inliers < needed) {
-        r.status_reason = "too few inliers (" + std::to_string(e.num_inliers) + " of " + std::to_string(num_corr) +
-                          " circular matches, need " + std::to_string(needed) + ")";
-      } else if (span > 0 && e.T_cur_prev.translation().norm() / span > options_.max_speed_mps) {
-        r.status_reason = "implausible motion (" + std::to_string(e.T_cur_prev.translation().norm() / span) + " m/s)";
+      const double span = t - src.t;
+      if (!a.est.success || a.est.num_inliers < needed) {
+        a.reason = "too few inliers (" + std::to_string(a.est.num_inliers) + " of " + std::to_string(num_corr) +
+                   " circular matches, need " + std::to_string(needed) + ")";
+      } else if (span > 0 && a.est.T_cur_prev.translation().norm() / span > options_.max_speed_mps) {
+        a.reason = "implausible motion (" + std::to_string(a.est.T_cur_prev.translation().norm() / span) + " m/s)";
       } else {
-        motion_ok = true;
-        source = src;
-        r.status_reason.clear();
-        break;
+        a.ok = true;
+        a.T_odom_cur = src.T_odom_base * options_.T_base_camera * a.est.T_cur_prev.inverse() * T_cam_base;
+        a.cov = Ad_bc * a.est.covariance * Ad_bc.transpose();  // sign flip cancels in a covariance
+      }
+      return a;
+    };
+    Attempt from_previous = attempt(*previous_);
+    Attempt chosen;
+    if (reference_ && reference_ != previous_) {
+      Attempt from_reference = attempt(*reference_);
+      if (from_reference.ok && from_previous.ok) {
+        // The frame-to-frame measurement guards the reference one: across a wide baseline the
+        // near points stop matching first and the far ones that remain fix the rotation but
+        // hardly the translation (experiment1 at 320x240: 0.17 m wrong with 71 inliers at
+        // 0.37 px). Both give the current pose; they must agree within their covariances.
+        const Eigen::Isometry3d E = from_previous.T_odom_cur.inverse() * from_reference.T_odom_cur;
+        Vector6d d;
+        d.head<3>() = E.translation();
+        d.tail<3>() = rotation_vector(E.linear());
+        const Eigen::Isometry3d D = previous_->T_odom_base.inverse() * from_previous.T_odom_cur;
+        const Matrix6d Ad = adjoint(D.inverse());
+        const Matrix6d S = Ad * previous_->cov_since_reference * Ad.transpose() + from_previous.cov + from_reference.cov;
+        const double chi2 = d.dot(S.ldlt().solve(d));
+        r.reference_chi2 = chi2;
+        if (!(chi2 <= options_.reference_gate_chi2)) {
+          from_reference.ok = false;
+          from_reference.reason = "disagrees with the previous frame (chi2 " + std::to_string(chi2) + ")";
+        }
+      }
+      if (from_reference.ok) {
+        chosen = std::move(from_reference);
+        source = reference_.get();
+        cov_since_reference = chosen.cov;
       }
     }
+    if (!source) {
+      chosen = std::move(from_previous);
+      if (chosen.ok) source = previous_.get();
+    }
+    motion_ok = chosen.ok;
+    if (!motion_ok) r.status_reason = chosen.reason;
+    est = chosen.est;
+    pairs.swap(chosen.pairs);
     r.temporal_matches = int(pairs.size());
     r.inliers = est.num_inliers;
     r.rms_px = est.rms_px;
@@ -418,6 +461,7 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
     if (id < 0) id = next_track_id_++;
   frame->T_odom_base = T_odom_base_;
   frame->pose_cov_body = pose_cov_body_;
+  frame->cov_since_reference = cov_since_reference;
 
   // ---- keyframe selection
   bool keyframe = first || r.status == TrackingStatus::kReset;

@@ -47,6 +47,8 @@ vo::StereoOdometryOptions options_from_args(kestrel::cli::Args& args) {
   o.estimator.inlier_threshold_px = args.get_double("inlier-px", o.estimator.inlier_threshold_px);
   o.search_radius_px = args.get_double("search-radius", o.search_radius_px);
   o.reference_tracking = !args.flag("frame-to-frame");
+  o.reference_max_translation_m = args.get_double("reference-translation", o.reference_max_translation_m);
+  o.reference_gate_chi2 = args.get_double("reference-chi2", o.reference_gate_chi2);
   try {
     o.validate();
     kf::FeatureExtractor probe(o.features);
@@ -114,7 +116,7 @@ int run_odometry(const std::vector<std::string>& argv) {
     if (!stats) throw kestrel::InputError(stats_path, "file", "cannot write");
     stats << "t,status,keyframe,features_left,features_right,stereo_matches,temporal_matches,inliers,rms_px,"
              "detect_ms,describe_ms,match_ms,estimate_ms,total_ms,x,y,z,vx,vy,vz,wx,wy,wz,detected_left,"
-             "surf_threshold\n";
+             "surf_threshold,reference_age,reference_chi2\n";
   }
   int resets = 0, lost = 0, keyframes = 0, retried = 0, against_reference = 0, max_reference_age = 0;
   std::vector<double> vo_ms;
@@ -135,12 +137,12 @@ int run_odometry(const std::vector<std::string>& argv) {
       const auto p = r.T_odom_base.translation();
       char buf[512];
       std::snprintf(buf, sizeof buf,
-                    "%.9f,%s,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%d,%.3g\n",
+                    "%.9f,%s,%d,%d,%d,%d,%d,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.6f,%.6f,%.6f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%d,%.3g,%d,%.3g\n",
                     f.t, vo::to_string(r.status), int(r.is_keyframe), r.features_left, r.features_right,
                     r.stereo_matches, r.temporal_matches, r.inliers, r.rms_px, r.timings.detect_ms,
                     r.timings.describe_ms, r.timings.match_ms, r.timings.estimate_ms, r.timings.total_ms, p.x(), p.y(),
                     p.z(), r.twist[0], r.twist[1], r.twist[2], r.twist[3], r.twist[4], r.twist[5],
-                    r.detected_left, r.detector_threshold);
+                    r.detected_left, r.detector_threshold, r.against_reference ? r.reference_age : 1, r.reference_chi2);
       stats << buf;
     }
     if (!json && r.status != vo::TrackingStatus::kOk)
@@ -308,7 +310,7 @@ KESTREL_REGISTER_COMMAND(
     "                     --out est.tum [--stats stats.csv] [--groundtruth gt.tum] [--frames N]\n"
     "                     [--segment 5] [--max-features N] [--min-inliers N] [--camera-base] [--json]\n"
     "                     [--target-detections 800] [--reference-focal 420] [--surf-step 2] [--inlier-px 2] [--search-radius 80]\n"
-    "                     [--frame-to-frame]\n"
+    "                     [--frame-to-frame] [--reference-translation 1.0] [--reference-chi2 22.5]\n"
     "--frame-to-frame: measure every frame against the previous one instead of the reference frame;\n"
     "--target-detections: adaptive SURF threshold target per image (0 = fixed threshold);\n"
     "--reference-focal: focal length (px) the pixel sizes (windows, inlier threshold) are given for,\n"

@@ -58,29 +58,34 @@ struct StereoOdometryOptions {
   /// Adaptive SURF threshold: after each frame the Hessian threshold is multiplied by
   /// (detections per image / target_detections), limited to x0.5..x2 per frame and to
   /// [features.surf.hessian_threshold * min_threshold_fraction, features.surf.hessian_threshold],
-  /// so a low-resolution or low-texture image still gives the bucketing enough candidates,
-  /// while an image that already gives the target keeps the configured threshold. 0 = off, the
-  /// default: a threshold that depends on the frames before makes a later session's keyframes
-  /// describe the same place with other keypoints, and relocalisation against a saved map failed
-  /// (slam_integration_test); the 320x240 drift fix is the focal scaling above, not this.
-  /// Keypoints, descriptors and points handed to SLAM (last_keyframe()) always come from the
-  /// configured threshold: the features of the adapted threshold whose response clears it,
-  /// stereo-matched among themselves, i.e. exactly what a fixed-threshold VO would produce, so
-  /// a keyframe's signature does not depend on the frames before it.
-  int target_detections = 0;
+  /// so a low-resolution or low-texture image still gives tracking enough candidates, while an
+  /// image that already gives the target keeps the configured threshold. 0 = off.
+  /// The keypoints, descriptors and points handed to SLAM (last_keyframe()) always come from
+  /// the configured threshold: the features of the adapted threshold whose response clears it,
+  /// stereo-matched among themselves, i.e. exactly what a fixed-threshold VO produces, so a
+  /// keyframe's signature does not depend on the frames before it (a threshold-dependent
+  /// signature broke relocalisation against a saved map, slam_integration_test).
+  int target_detections = 800;
   double min_threshold_fraction = 1.0 / 16;
   /// Keyframe-referenced tracking (docs/odometry.md "Reference frame"): each frame is matched
-  /// against the reference frame R and its pose is T_odom_R * T_R_cur, so while the vehicle
-  /// hovers no frame-to-frame noise is integrated. The reference is exhausted, and the frame
-  /// is matched against the previous frame instead and becomes the new reference, when
-  /// matching against R gives fewer inliers than max(min_inliers, reference_min_inlier_fraction
-  /// x the inliers of the first frame after R). The current frame also becomes the reference
-  /// after more than reference_max_translation_m or reference_max_rotation_rad of motion since
-  /// R (wide baselines cost matches). false: frame-to-frame (R is always the previous frame).
+  /// against the reference frame R and against the previous frame P. The pose is
+  /// T_odom_R * T_R_cur, so while the vehicle hovers no frame-to-frame noise is integrated, as
+  /// long as that measurement has at least max(min_inliers, reference_min_inlier_fraction x
+  /// the inliers of the first frame after R) inliers and agrees with T_odom_P * T_P_cur: the
+  /// squared Mahalanobis distance of the two poses under their summed covariances is at most
+  /// reference_gate_chi2 (6 DOF; 22.5 = 99.9 %). Otherwise R is exhausted: the pose is
+  /// T_odom_P * T_P_cur and the current frame becomes the reference. It also becomes the
+  /// reference after more than reference_max_translation_m or reference_max_rotation_rad of
+  /// motion since R. false: frame-to-frame (R is always the previous frame).
   bool reference_tracking = true;
   double reference_min_inlier_fraction = 0.5;
-  double reference_max_translation_m = 1.0;
+  /// Small: what the reference removes is frame-to-frame noise, which dominates while hovering.
+  /// In flight the per-frame error is mostly bias proportional to the motion (a longer baseline
+  /// does not remove it) and wide-baseline matches are fewer: measured on experiment1 at
+  /// 320x240 and 640x480 (docs/odometry.md), 1 m gave no gain in flight.
+  double reference_max_translation_m = 0.1;
   double reference_max_rotation_rad = 0.35;  ///< ~20 deg
+  double reference_gate_chi2 = 22.5;
   double circle_ratio = 0.9;             ///< ratio test of the circular R_t -> R_{t-1} match
   double min_depth_m = 0.2, max_depth_m = 40;  ///< triangulated points outside are dropped
   MotionEstimatorOptions estimator;
@@ -138,6 +143,9 @@ struct OdometryResult {
   bool against_reference = false;
   /// Frames from the frame the motion was measured against to this one (1 = the previous one).
   int reference_age = 0;
+  /// Squared Mahalanobis distance between the reference and the previous-frame measurement of
+  /// this pose (0 when only one was made).
+  double reference_chi2 = 0;
   int features_left = 0, features_right = 0, stereo_matches = 0, temporal_matches = 0;
   int inliers = 0;
   double rms_px = 0;
