@@ -38,6 +38,16 @@ Eigen::Vector3d rotation_vector(const Eigen::Matrix3d& R) {
   return aa.angle() * aa.axis();
 }
 
+/// T with its rotation projected back onto SO(3). Isometry3d::inverse() transposes the rotation,
+/// so composing a pose with the inverse of another (the previous frame in the reference) turns
+/// rounding into a non-orthonormal prior that the estimator keeps and the next composition
+/// amplifies (x3 per frame in the 320x240 mission until SLAM refused the keyframe at 1e-3).
+Eigen::Isometry3d orthonormalized(const Eigen::Isometry3d& T) {
+  Eigen::Isometry3d out = T;
+  out.linear() = Eigen::Quaterniond(T.linear()).normalized().toRotationMatrix();
+  return out;
+}
+
 Eigen::Isometry3d exp_twist(const Vector6d& v, double dt) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   const Eigen::Vector3d w = v.tail<3>() * dt;
@@ -330,7 +340,7 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
   const Eigen::Isometry3d T_cam_base = options_.T_base_camera.inverse();
   // Camera motion T_cur_source (what the estimator solves for) of a base motion T_source_cur.
   auto camera_motion = [&](const Eigen::Isometry3d& T_source_cur) {
-    return Eigen::Isometry3d((T_cam_base * T_source_cur * options_.T_base_camera).inverse());
+    return orthonormalized((T_cam_base * T_source_cur * options_.T_base_camera).inverse());
   };
   bool have_prediction = false;
   Eigen::Isometry3d D_pred = Eigen::Isometry3d::Identity();
@@ -376,7 +386,8 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
         a.reason = "implausible motion (" + std::to_string(a.est.T_cur_prev.translation().norm() / span) + " m/s)";
       } else {
         a.ok = true;
-        a.T_odom_cur = src.T_odom_base * options_.T_base_camera * a.est.T_cur_prev.inverse() * T_cam_base;
+        a.T_odom_cur =
+            orthonormalized(src.T_odom_base * options_.T_base_camera * a.est.T_cur_prev.inverse() * T_cam_base);
         a.cov = Ad_bc * a.est.covariance * Ad_bc.transpose();  // sign flip cancels in a covariance
       }
       return a;
@@ -433,7 +444,7 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
     // the reference is kept, the covariance does not grow with the number of frames.
     const Matrix6d Ad_inv = adjoint(T_src_cur.inverse());
     pose_cov_body_ = Ad_inv * source->pose_cov_body * Ad_inv.transpose() + r.delta_covariance;
-    T_odom_base_ = source->T_odom_base * T_src_cur;
+    T_odom_base_ = orthonormalized(source->T_odom_base * T_src_cur);
     const bool from_previous = source == previous_.get();
     const Eigen::Isometry3d D =
         from_previous ? T_src_cur : Eigen::Isometry3d(previous_->T_odom_base.inverse() * T_odom_base_);

@@ -317,6 +317,9 @@ TEST(StereoOdometry, HoveringCameraIsTrackedAgainstOneReferenceAndDoesNotDrift) 
       const auto res = vo.process(0.05 * k, l, r);
       EXPECT_NE(res.status, so::TrackingStatus::kLost) << k << ": " << res.status_reason;
       errors.push_back(res.T_odom_base.translation().norm());
+      // Composing with the reference's inverse must not let rounding grow (it did, x3 a frame).
+      const Eigen::Matrix3d R = res.T_odom_base.linear();
+      EXPECT_LT((R * R.transpose() - Eigen::Matrix3d::Identity()).norm(), 1e-12) << k;
       *max_age = std::max(*max_age, res.reference_age);
       if (reference_tracking && k >= 2) {
         EXPECT_TRUE(res.against_reference) << k;
