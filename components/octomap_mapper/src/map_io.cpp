@@ -13,6 +13,7 @@
 #include <stdexcept>
 
 #include "kestrel/common/error.h"
+#include "kestrel/octomap_mapper/octree_delta.h"
 
 namespace kestrel::octomap_mapper {
 namespace {
@@ -95,6 +96,10 @@ std::unique_ptr<octomap::OcTree> load_map(const std::string& path) {
   if (id != "OcTree") throw InputError(path, "id", "unsupported tree type '" + id + "' (need OcTree)");
   auto tree = std::make_unique<octomap::OcTree>(res);
   if (size == 0) return tree;
+  if (!valid_octomap_stream(bytes, body, format == MapFormat::kBinary))
+    throw InputError(path, "data",
+                     "malformed OctoMap node data (bad child bits, depth > 16, non-finite log-odds, truncated "
+                     "or trailing bytes)");
   std::istringstream in(bytes.substr(body), std::ios::binary);
   if (format == MapFormat::kBinary)
     tree->readBinaryData(in);

@@ -56,21 +56,42 @@ OctreeSnapshot make_snapshot(const octomap::OcTree& tree, uint64_t sequence, boo
 }
 
 namespace {
-// OctoMap's binary stream is a pre-order list of 2-byte child masks (2 bits per child; 11 =
-// the child has children of its own). readBinaryData trusts it and recurses without bound on
-// hostile input, so check the structure first: at most 16 levels, and exactly the bytes given.
-bool valid_binary_stream(const std::string& data, size_t* pos, int depth) {
-  if (depth > 16 || *pos + 2 > data.size()) return false;
+// OctoMap's binary stream is a pre-order list of 2-byte child masks (2 bits per child; 11 = the
+// child has children of its own). The mask read at recursion level `level` describes the nodes at
+// depth level + 1, and a depth-16 node (one voxel) has no children, so level <= 15.
+bool valid_binary_node(const std::string& data, size_t* pos, int level) {
+  if (level > 15 || *pos + 2 > data.size()) return false;
   const auto lo = static_cast<uint8_t>(data[*pos]);
   const auto hi = static_cast<uint8_t>(data[*pos + 1]);
   *pos += 2;
   for (int i = 0; i < 8; ++i) {
     const uint8_t bits = static_cast<uint8_t>(((i < 4 ? lo : hi) >> (2 * (i % 4))) & 3);
-    if (bits == 3 && !valid_binary_stream(data, pos, depth + 1)) return false;
+    if (bits == 3 && !valid_binary_node(data, pos, level + 1)) return false;
   }
   return true;
 }
+
+// OctoMap's full stream is a pre-order list of nodes, each an f32 log-odds and a u8 whose bit i
+// says child i follows. `depth` is the node's own depth (root 0, voxels 16).
+bool valid_full_node(const std::string& data, size_t* pos, int depth) {
+  constexpr size_t kNodeBytes = sizeof(float) + 1;
+  if (*pos + kNodeBytes > data.size()) return false;
+  float log_odds;
+  std::memcpy(&log_odds, data.data() + *pos, sizeof(float));
+  const auto children = static_cast<uint8_t>(data[*pos + sizeof(float)]);
+  *pos += kNodeBytes;
+  if (!std::isfinite(log_odds) || (depth == 16 && children != 0)) return false;
+  for (int i = 0; i < 8; ++i)
+    if ((children >> i & 1) && !valid_full_node(data, pos, depth + 1)) return false;
+  return true;
+}
 }  // namespace
+
+bool valid_octomap_stream(const std::string& data, size_t begin, bool binary) {
+  size_t pos = begin;
+  const bool ok = binary ? valid_binary_node(data, &pos, 0) : valid_full_node(data, &pos, 0);
+  return ok && pos == data.size();
+}
 
 std::unique_ptr<octomap::OcTree> tree_from_snapshot(const OctreeSnapshot& snapshot) {
   if (snapshot.id != "OcTree") throw InputError("snapshot", "id", "unsupported tree type '" + snapshot.id + "'");
@@ -78,11 +99,10 @@ std::unique_ptr<octomap::OcTree> tree_from_snapshot(const OctreeSnapshot& snapsh
     throw InputError("snapshot", "resolution", "must be a positive finite number");
   auto tree = std::make_unique<octomap::OcTree>(snapshot.resolution);
   if (snapshot.data.empty()) return tree;
-  if (snapshot.binary) {
-    size_t pos = 0;
-    if (!valid_binary_stream(snapshot.data, &pos, 0) || pos != snapshot.data.size())
-      throw InputError("snapshot", "data", "malformed binary OctoMap stream (bad child masks, depth or length)");
-  }
+  if (!valid_octomap_stream(snapshot.data, 0, snapshot.binary))
+    throw InputError("snapshot", "data",
+                     std::string("malformed ") + (snapshot.binary ? "binary" : "full") +
+                         " OctoMap stream (bad child bits, depth > 16, non-finite log-odds or wrong length)");
   std::istringstream in(snapshot.data, std::ios::binary);
   if (snapshot.binary)
     tree->readBinaryData(in);

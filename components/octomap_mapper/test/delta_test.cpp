@@ -134,6 +134,51 @@ TEST(OctreeDelta, CorruptBytesAreInputErrors) {
   EXPECT_THROW(tree_from_snapshot(s), InputError);
 }
 
+// Regression (ASan stack-overflow in CorruptBytesAreInputErrors): OctoMap's readers recurse on
+// whatever child bits they read, and past the end of a stream those bits are an uninitialised
+// byte. The streams are now checked first: one voxel (16 levels) is fine, a 17th level, a
+// truncated stream, trailing bytes and a NaN log-odds are InputErrors.
+TEST(OctreeDelta, MalformedOctoMapStreamsAreRejectedBeforeOctoMapReadsThem) {
+  octomap::OcTree tree(0.1);
+  tree.updateNode(octomap::point3d(0.55f, -0.25f, 1.05f), true);
+  const OctreeSnapshot full = make_snapshot(tree, 1, false);
+  const OctreeSnapshot bin = make_snapshot(tree, 1, true);
+  ASSERT_EQ(full.data.size(), 17u * 5u);  // root + 16 levels, {f32, u8} each
+  ASSERT_EQ(bin.data.size(), 16u * 2u);   // one child mask per inner node
+  EXPECT_TRUE(valid_octomap_stream(full.data, 0, false));
+  EXPECT_TRUE(valid_octomap_stream(bin.data, 0, true));
+  EXPECT_EQ(tree_from_snapshot(full)->getNumLeafNodes(), 1u);
+  EXPECT_EQ(tree_from_snapshot(bin)->getNumLeafNodes(), 1u);
+
+  auto rejected = [](const OctreeSnapshot& s, const std::string& what) {
+    EXPECT_FALSE(valid_octomap_stream(s.data, 0, s.binary)) << what;
+    EXPECT_THROW(tree_from_snapshot(s), InputError) << what;
+  };
+  OctreeSnapshot deeper = full;  // the voxel gets a child 0: depth 17
+  deeper.data.back() = 1;
+  deeper.data += std::string(5, '\0');
+  rejected(deeper, "full, 17 levels");
+  OctreeSnapshot deeper_bin = bin;  // the voxel's 2 mask bits become 11 "has children"
+  const size_t last = bin.data.size() - 2;
+  for (size_t b = last; b < bin.data.size(); ++b)
+    for (int i = 0; i < 4; ++i)
+      if ((static_cast<uint8_t>(bin.data[b]) >> (2 * i) & 3) != 0) deeper_bin.data[b] |= static_cast<char>(3 << (2 * i));
+  deeper_bin.data += std::string("\x01\x00", 2);
+  rejected(deeper_bin, "binary, 17 levels");
+  for (const OctreeSnapshot* s : {&full, &bin}) {
+    OctreeSnapshot cut = *s;
+    cut.data.pop_back();
+    rejected(cut, "truncated");
+    OctreeSnapshot trailing = *s;
+    trailing.data.push_back('\0');
+    rejected(trailing, "trailing byte");
+  }
+  OctreeSnapshot nan_value = full;
+  const float nan = std::nanf("");
+  std::memcpy(&nan_value.data[5 * 7], &nan, sizeof(nan));
+  rejected(nan_value, "NaN log-odds");
+}
+
 TEST(OctreeDelta, OverlappingRecordsRejected) {
   octomap::OcTree tree(0.1);
   const octomap::OcTreeKey k(32768, 32768, 32768);

@@ -78,6 +78,21 @@ TEST(MapIo, CorruptFilesAreInputErrors) {
     std::ofstream(dir.file("garbage.bt")) << "hello world\n";
   }
   EXPECT_THROW(load_map(dir.file("garbage.bt")), InputError);
+  {
+    // A full map cut inside its node data: OctoMap alone would read child bits past the end.
+    auto tree = testing::make_tree();
+    tree->updateNode(octomap::point3d(1.0f, 2.0f, 0.5f), true);
+    save_map(*tree, dir.file("whole.ot"));
+    const std::string whole = read_file(dir.file("whole.ot"));
+    std::ofstream(dir.file("cut.ot"), std::ios::binary) << whole.substr(0, whole.size() - 3);
+  }
+  EXPECT_NO_THROW(load_map(dir.file("whole.ot")));
+  try {
+    load_map(dir.file("cut.ot"));
+    FAIL() << "cut .ot accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("cut.ot"), std::string::npos) << e.what();
+  }
   if (fs::exists(kRealMap)) {
     const std::string bytes = read_file(kRealMap);
     {

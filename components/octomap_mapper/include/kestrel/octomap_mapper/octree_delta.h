@@ -46,6 +46,12 @@ struct OctreeSnapshot {
 /// Serialises the tree at `sequence` (the tree is not modified; a binary snapshot of an unpruned
 /// tree is written as is, OctoMap's writeBinaryConst semantics).
 OctreeSnapshot make_snapshot(const octomap::OcTree& tree, uint64_t sequence, bool binary = false);
+/// True when data[begin, end) is exactly one OctoMap node stream of a tree at most 16 levels deep
+/// with finite log-odds: binary = writeBinaryData's 2-byte child masks, else writeData's
+/// {f32 log-odds, u8 child bits} per node. OctoMap's own readers trust their input (recursion
+/// without bound, and past the end of the stream they branch on an uninitialised child byte), so
+/// every Kestrel reader checks with this first.
+bool valid_octomap_stream(const std::string& data, size_t begin, bool binary);
 /// Reconstructs the tree of a snapshot. Throws kestrel::InputError("snapshot", ...) on bad bytes.
 std::unique_ptr<octomap::OcTree> tree_from_snapshot(const OctreeSnapshot& snapshot);
 
