@@ -310,7 +310,7 @@ KESTREL_REGISTER_COMMAND(
     "                     --out est.tum [--stats stats.csv] [--groundtruth gt.tum] [--frames N]\n"
     "                     [--segment 5] [--max-features N] [--min-inliers N] [--camera-base] [--json]\n"
     "                     [--target-detections 800] [--reference-focal 420] [--surf-step 2] [--inlier-px 2] [--search-radius 80]\n"
-    "                     [--frame-to-frame] [--reference-translation 1.0] [--reference-chi2 22.5]\n"
+    "                     [--frame-to-frame] [--reference-translation 0.3] [--reference-chi2 22.5]\n"
     "--frame-to-frame: measure every frame against the previous one instead of the reference frame;\n"
     "--target-detections: adaptive SURF threshold target per image (0 = fixed threshold);\n"
     "--reference-focal: focal length (px) the pixel sizes (windows, inlier threshold) are given for,\n"

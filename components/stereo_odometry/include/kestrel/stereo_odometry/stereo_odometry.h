@@ -79,11 +79,9 @@ struct StereoOdometryOptions {
   /// motion since R. false: frame-to-frame (R is always the previous frame).
   bool reference_tracking = true;
   double reference_min_inlier_fraction = 0.5;
-  /// Small: what the reference removes is frame-to-frame noise, which dominates while hovering.
-  /// In flight the per-frame error is mostly bias proportional to the motion (a longer baseline
-  /// does not remove it) and wide-baseline matches are fewer: measured on experiment1 at
-  /// 320x240 and 640x480 (docs/odometry.md), 1 m gave no gain in flight.
-  double reference_max_translation_m = 0.1;
+  /// Measured on experiment1 (docs/odometry.md): 0.3 m gave the least drift at 320x240 at
+  /// 10 and 20 Hz (1 m: more wide-baseline matches lost, 0.1 m: frame-to-frame in flight).
+  double reference_max_translation_m = 0.3;
   double reference_max_rotation_rad = 0.35;  ///< ~20 deg
   double reference_gate_chi2 = 22.5;
   double circle_ratio = 0.9;             ///< ratio test of the circular R_t -> R_{t-1} match
