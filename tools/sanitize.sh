@@ -5,8 +5,13 @@
 #   tools/sanitize.sh [address|thread|all] [components]
 #
 # components: a KESTREL_COMPONENTS list (default: the runtime and the DDS components whose
-# integration tests exercise it). Cyclone DDS itself is not instrumented; reports whose stack is
-# entirely inside libddsc are suppressed (tools/sanitizers/*.supp), Kestrel frames never are.
+# integration tests exercise it; integration_runtime_test needs `demo`). Cyclone DDS itself is not
+# instrumented; reports whose stack is entirely inside libddsc are suppressed
+# (tools/sanitizers/*.supp), Kestrel frames never are.
+#
+# Environment: KESTREL_JOBS (build and ctest jobs, default 1), KESTREL_NICE (default 5),
+# KESTREL_SANITIZE_DIR_SUFFIX (build-asan<suffix>/build-tsan<suffix>, so two people can run
+# different component sets at once), KESTREL_CTEST_REGEX (only tests matching it, `ctest -R`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 which="${1:-all}"
@@ -16,12 +21,14 @@ jobs="${KESTREL_JOBS:-1}"
 nice="nice -n ${KESTREL_NICE:-5}"
 
 run_one() {
-  local kind="$1" dir="build-$2"
+  local kind="$1" dir="build-$2${KESTREL_SANITIZE_DIR_SUFFIX:-}"
   cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DKESTREL_SANITIZE="$kind" \
     -DKESTREL_COMPONENTS="$components" \
     $(command -v ccache >/dev/null && echo -DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
   $nice cmake --build "$dir" -j"$jobs"
-  $nice ctest --test-dir "$dir" -LE "long|browser" -j"$jobs" --output-on-failure
+  local filter=()
+  if [[ -n "${KESTREL_CTEST_REGEX:-}" ]]; then filter=(-R "$KESTREL_CTEST_REGEX"); fi
+  $nice ctest --test-dir "$dir" -LE "long|browser" "${filter[@]}" -j"$jobs" --output-on-failure
 }
 
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1"

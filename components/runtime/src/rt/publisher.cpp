@@ -11,7 +11,10 @@
 #include <sanitizer/tsan_interface.h>
 // Cyclone DDS is not instrumented: it hands the listener argument to its own threads through its
 // own atomics, which TSan cannot see. These mark that hand-off (release before the writer exists,
-// acquire first thing in each listener), so TSan orders the listener after construction.
+// acquire first thing in each listener), so TSan orders the listener after construction; and the
+// reverse at the end of life (release last thing in each listener, acquire once dds_delete has
+// returned, which Cyclone guarantees only after every running listener call finished), so TSan
+// orders the listener before the Publisher is freed.
 #define KESTREL_TSAN_RELEASE(p) __tsan_release(p)
 #define KESTREL_TSAN_ACQUIRE(p) __tsan_acquire(p)
 #else
@@ -29,6 +32,7 @@ void on_offered_incompatible_qos(dds_entity_t writer, const dds_offered_incompat
   KLOG_ERROR("dds", "incompatible QoS on '" << *topic << "': a reader requested more than this writer offers "
                                             << "(policy id " << status.last_policy_id << ", "
                                             << status.total_count << " readers so far)");
+  KESTREL_TSAN_RELEASE(arg);
 }
 // Cyclone 0.10 has no per-writer batching QoS: a writer takes its batching mode from the
 // domain's WriteBatch setting when it is created. Batching is therefore switched on only
@@ -75,6 +79,7 @@ PublisherBase::PublisherBase(Context& context, std::string topic, const dds_topi
   dds_lset_publication_matched(listener, [](dds_entity_t, const dds_publication_matched_status_t st, void* arg) {
     KESTREL_TSAN_ACQUIRE(arg);
     static_cast<PublisherBase*>(arg)->remote_matched_.store(st.current_count);
+    KESTREL_TSAN_RELEASE(arg);
   });
   KESTREL_TSAN_RELEASE(this);
   {
@@ -96,6 +101,7 @@ PublisherBase::PublisherBase(Context& context, std::string topic, const dds_topi
 PublisherBase::~PublisherBase() {
   if (batch_) batch_->flush();
   if (writer_ > 0) dds_delete(writer_);
+  KESTREL_TSAN_ACQUIRE(this);
 }
 
 void PublisherBase::flush() {
