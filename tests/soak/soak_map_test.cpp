@@ -3,22 +3,25 @@
 // In the soak (launch/soak_pipeline.yaml) every return leg passed the thin tilted wing plates of
 // experiment1's iron structure ("radar", 0.06 m thick, top edge at z = 2.92 m) 0.36-0.89 m away,
 // although the planner keeps 1.4 m from what the map holds and the vehicle stayed within 0.12 m of a
-// fresh PATH_VALID path: the map did not hold the wing any more. Seen nearly edge-on from the flight
-// altitude, the plate fills part of a 0.1 m voxel and few pixels; the rays passing through the rest
-// of those voxels got the mapper's boosted "dynamic clearing" miss (-2.0 log-odds, meant for people
-// walking away), so two grazing frames erased what many hits had built (map saves during the soak:
-// 12, then 3, then 0 of the 72 wing voxels within 1 m of the close pass occupied).
+// fresh PATH_VALID path: the map did not hold the wing. Seen nearly edge-on from the flight
+// altitude, the plate fills part of a 0.1 m voxel and few pixels, so most rays through those voxels
+// pass it. With the mapper's defaults the boosted "dynamic clearing" miss (-2.0 log-odds, meant for
+// people walking away) erased it in two grazing frames (map saves during the soak: 12, then 3, then
+// 0 of the 72 wing voxels within 1 m of the close pass occupied), and a voxel carved down to the
+// default clamp (-2.0) needed three hits to come back.
 //
 // This test replays the true poses of such a flight (tests/soak/data/radar_pass_flight.csv, the
-// `trajectory.csv` of a soak run with the erasing settings) through the soak's own camera, stereo
-// depth and mapper settings, read from launch/soak_pipeline.yaml, builds the planner's grid on the
-// final map with the soak planner's resolution and safety radius, and requires every replayed
-// position that is closer than the mission's pass limit to a true obstacle to be blocked: on such a
-// map no valid plan can lead the vehicle there again. Deterministic: same frames, same map.
+// `trajectory.csv` of a 3-minute soak run with the default mapper settings) through the soak's own
+// camera, stereo depth and mapper settings, read from launch/soak_pipeline.yaml, feeds every map
+// delta to a planner with the soak planner's resolution and safety radius, and requires every
+// replayed position that is closer than the mission's pass limit to a true obstacle to be blocked in
+// the grid as it stands at that frame: on such a map no valid plan can lead the vehicle there.
+// Deterministic: same frames, same map.
 #include <gtest/gtest.h>
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -27,6 +30,7 @@
 
 #include "kestrel/common/error.h"
 #include "kestrel/common/parameters.h"
+#include "kestrel/dstar_planner/octree_changes.h"
 #include "kestrel/dstar_planner/planner.h"
 #include "kestrel/octomap_mapper/mapper.h"
 #include "kestrel/stereo_depth/stereo_depth.h"
@@ -91,6 +95,10 @@ double obstacle_clearance(const sim::World& world, const Eigen::Vector3d& p) {
 }
 
 TEST(SoakMap, ThinStructuresTheSoakFliesPastStayInThePlannersMap) {
+  // $KESTREL_SOAK_FLIGHT: another recorded flight (a soak run's trajectory.csv) to judge mapper
+  // settings on, e.g. data/soak_10min_flight.csv; the default is the regression case.
+  const char* flight_env = std::getenv("KESTREL_SOAK_FLIGHT");
+  const std::string flight_path = flight_env && *flight_env ? flight_env : kFlight;
   if (!std::ifstream(kLaunch) || !std::ifstream(kFlight)) GTEST_SKIP() << "run from the repository root";
   const Parameters camera = component_parameters(kLaunch, "sim_camera");
   const Parameters depth = component_parameters(kLaunch, "stereo_depth");
@@ -121,8 +129,19 @@ TEST(SoakMap, ThinStructuresTheSoakFliesPastStayInThePlannersMap) {
   mapper_options.keep_keyframes = false;
   octomap_mapper::Mapper mapper(mapper_options);
 
-  const std::vector<FlightSample> flight = read_flight(kFlight);
+  // The planner follows the map delta by delta, as the soak's dstar_planner does over /map/delta.
+  planning::PlannerOptions po;
+  po.grid.map_resolution = mapper.tree().getResolution();
+  po.grid.resolution = planner_params.get_double("resolution", 0.2);
+  po.grid.safety_radius = planner_params.get_double("safety_radius", 1.4);
+  planning::Planner planner(po);
+
+  // Each pose is checked against the grid as it stands once that pose's frame is in: the plan that
+  // led the vehicle there was made on no more than that.
+  const std::vector<FlightSample> flight = read_flight(flight_path);
   const Eigen::Matrix3d R_body_optical = sim::R_body_optical();
+  size_t close = 0, open = 0;
+  double worst = INFINITY;
   for (const FlightSample& s : flight) {
     const sim::StereoFrame frame = renderer.render(s.T_map_body, s.t_s);
     const stereo::StereoDepthOutput out = stereo_depth.process(frame.left, frame.right);
@@ -131,35 +150,29 @@ TEST(SoakMap, ThinStructuresTheSoakFliesPastStayInThePlannersMap) {
     for (const auto& r : out.cloud.free_rays) rays.emplace_back(r.x, r.y, r.z);
     Eigen::Isometry3d T_map_optical = s.T_map_body;
     T_map_optical.linear() = s.T_map_body.linear() * R_body_optical;
-    mapper.insert(points, rays, T_map_optical, -1);
-  }
+    const octomap_mapper::InsertResult inserted = mapper.insert(points, rays, T_map_optical, -1);
+    std::vector<planning::CellChange> changes;
+    for (const auto& r : inserted.delta.records)
+      planning::append_node_changes(r.key[0], r.key[1], r.key[2], r.depth, r.log_odds, &changes);
+    planner.apply_changes(changes);
 
-  planning::PlannerOptions po;
-  po.grid.map_resolution = mapper.tree().getResolution();
-  po.grid.resolution = planner_params.get_double("resolution", 0.2);
-  po.grid.safety_radius = planner_params.get_double("safety_radius", 1.4);
-  planning::Planner planner(po);
-  planner.load_octree(mapper.tree());
-  const planning::PlanningGrid& grid = planner.grid();
-
-  size_t close = 0, open = 0;
-  double worst = INFINITY;
-  for (const FlightSample& s : flight) {
     const Eigen::Vector3d p = s.T_map_body.translation();
     const double c = obstacle_clearance(world, p);
     if (c >= pass_limit_m) continue;
     ++close;
+    const planning::PlanningGrid& grid = planner.grid();
     const planning::Index3 cell = grid.cell_of(p);
     if (grid.contains(cell) && grid.blocked(grid.id(cell))) continue;
     ++open;
-    if (c < worst) worst = c;
+    worst = std::min(worst, c);
     std::printf("open in the planner's grid: (%.2f, %.2f, %.2f) at t %.1f s, %.2f m from a true obstacle\n", p.x(),
                 p.y(), p.z(), s.t_s, c);
   }
   std::printf("%zu replayed frames; %zu flown positions closer than %.2f m to a true obstacle, %zu of them open "
-              "in the planner's grid (dynamic_clear_log_odds %.2f)\n",
-              flight.size(), close, pass_limit_m, open, mapper_options.dynamic_clear_log_odds);
-  ASSERT_GT(close, 0u) << kFlight << " no longer passes close to an obstacle: the test would check nothing";
+              "in the planner's grid (mapper: dynamic_clear_log_odds %.2f, clamping_min %.4f, prob_miss %.2f)\n",
+              flight.size(), close, pass_limit_m, open, mapper_options.dynamic_clear_log_odds,
+              mapper_options.clamping_min, mapper_options.prob_miss);
+  ASSERT_GT(close, 0u) << flight_path << " no longer passes close to an obstacle: the test would check nothing";
   EXPECT_EQ(open, 0u) << "the map lost obstacles the flight passed within " << worst
                       << " m of: a planner on it routes paths there (safety radius " << po.grid.safety_radius << " m)";
 }
