@@ -922,6 +922,12 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
   auto ordinary = [](const Perception& p) { return p.node < 0 && p.corrected_cameras.empty(); };
 
   std::thread front([&] {
+    // A camera delivers its frames on time whatever the computer is doing; the simulated one
+    // renders on the world thread at nice 0, so the pipeline (this thread +2, its VO worker
+    // inherits it; the back stage +5) gets what the renderer leaves, never the reverse. Without
+    // this the renderer slipped behind its period at 640x480 and the camera, not the pipeline,
+    // set the frame rate. Failing to lower the priority is harmless.
+    (void)setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 2);
     try {
       int since_mapped = map_every;  // the first frame is mapped
       for (;;) {
