@@ -592,8 +592,8 @@ class Pipeline {
   }
   bool reintegrate() const { return slam_ && spec_.slam.reintegrate_map; }
 
-  /// T_map_camera of every graph node, keyed by node id (= mapper keyframe id). Called only
-  /// from the thread that runs SLAM.
+  /// T_map_camera of every graph node, keyed by node id (= mapper keyframe id). Called from the
+  /// thread that runs SLAM, or after finish_slam() has joined it.
   std::map<int64_t, Eigen::Isometry3d> graph_camera_poses() const {
     std::map<int64_t, Eigen::Isometry3d> cameras;
     const std::vector<Eigen::Isometry3d> poses = slam_->poses();
