@@ -262,9 +262,10 @@ SlamOutput GraphSlam::process(const Keyframe& kf) {
                                    s.options.min_features_lo, s.options.min_features_hi);
   const auto t_sig = Clock::now();
   std::optional<LoopFilterResult> filter_result;
+  std::vector<int> nearest_words;  // per feature, ratio test or not: pairs features for verification
   if (st.features >= threshold) {
     try {
-      node.word_ids = s.vocabulary.quantize(kf.descriptors, true);
+      node.word_ids = s.vocabulary.quantize(kf.descriptors, true, &nearest_words);
     } catch (const std::invalid_argument& err) {
       throw InputError("keyframe", "descriptors", err.what());
     }
@@ -299,7 +300,10 @@ SlamOutput GraphSlam::process(const Keyframe& kf) {
     ev.posterior = filter_result->best_posterior;
     const Node& old = s.nodes[ev.candidate_node];
     const auto old_words = unique_words(old.word_ids);
-    const auto cur_words = unique_words(cur.word_ids);
+    // The query's features are paired by their nearest earlier word, not by their own word: a
+    // feature seen again that failed the ratio test founded a new word no old node holds
+    // (loop_course's final leg: 0-14 shared words over 30 true hypotheses).
+    const auto cur_words = unique_words(nearest_words);
     std::vector<cv::Point3f> object;
     std::vector<cv::Point2f> image;
     for (const auto& [w, i_cur] : cur_words) {

@@ -291,8 +291,10 @@ void IncrementalVocabulary::nearest_two(const cv::Mat& queries, std::vector<int>
   }
 }
 
-std::vector<int> IncrementalVocabulary::quantize(const cv::Mat& descriptors, bool add_new_words) {
+std::vector<int> IncrementalVocabulary::quantize(const cv::Mat& descriptors, bool add_new_words,
+                                                 std::vector<int>* nearest_existing) {
   std::vector<int> out(descriptors.rows, -1);
+  if (nearest_existing) nearest_existing->assign(descriptors.rows, -1);
   if (descriptors.empty()) return out;
   if (descriptors.type() != CV_32F && descriptors.type() != CV_8U)
     throw std::invalid_argument("descriptors must be CV_32F or CV_8U rows");
@@ -308,6 +310,7 @@ std::vector<int> IncrementalVocabulary::quantize(const cv::Mat& descriptors, boo
   std::vector<int> new_rows, best;
   std::vector<double> d1, d2;
   nearest_two(desc, &best, &d1, &d2);
+  if (nearest_existing) *nearest_existing = best;
   for (int r = 0; r < desc.rows; ++r) {
     if (best[r] >= 0 && std::isfinite(d2[r]) && d1[r] < options_.nndr_ratio * d2[r])
       out[r] = best[r];

@@ -228,3 +228,29 @@ TEST(Vocabulary, SquaredL2KernelsMatchTheDefinition) {
   o.kernel = "neon-on-x86";
   EXPECT_THROW(IncrementalVocabulary{o}, std::invalid_argument);
 }
+
+// A place seen again next to a look-alike (repeated texture): the ratio test fails, so the
+// feature founds a new word, but nearest_existing still names the word of its first sighting,
+// which is what loop verification pairs it by.
+TEST(Vocabulary, NearestExistingWordSurvivesAFailedRatioTest) {
+  std::mt19937 rng(4);
+  std::normal_distribution<float> g(0, 1);
+  cv::Mat first(2, 64, CV_32F);
+  for (int c = 0; c < 64; ++c) first.at<float>(0, c) = g(rng);
+  // Word 1: word 0 slightly changed, far enough apart to be two words, close enough to confuse.
+  for (int c = 0; c < 64; ++c) first.at<float>(1, c) = first.at<float>(0, c) + 0.3f * g(rng);
+  IncrementalVocabulary vocab;
+  std::vector<int> nearest;
+  const auto founded = vocab.quantize(first, true, &nearest);
+  ASSERT_EQ(founded, (std::vector<int>{0, 1}));
+  EXPECT_EQ(nearest, (std::vector<int>{-1, -1}));  // nothing existed before this call
+  cv::Mat again(1, 64, CV_32F);
+  // 45 % of the way to the look-alike: nearest is word 0, but d1/d2 = 0.45/0.55 > 0.8.
+  for (int c = 0; c < 64; ++c)
+    again.at<float>(0, c) = first.at<float>(0, c) + 0.45f * (first.at<float>(1, c) - first.at<float>(0, c));
+  EXPECT_EQ(vocab.quantize(again, false, &nearest)[0], -1);  // localisation: no word, still paired
+  EXPECT_EQ(nearest[0], 0);
+  const auto ids = vocab.quantize(again, true, &nearest);
+  EXPECT_EQ(ids[0], 2) << "expected a new word: the ratio test must fail between look-alikes";
+  EXPECT_EQ(nearest[0], 0);
+}

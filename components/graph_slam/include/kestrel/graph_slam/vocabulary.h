@@ -47,7 +47,12 @@ class IncrementalVocabulary {
   /// Word id per descriptor row. With add_new_words == false, rows failing the ratio test get -1
   /// (localisation mode: the dictionary stays fixed). Throws std::invalid_argument when the type
   /// or width differs from the words already stored.
-  std::vector<int> quantize(const cv::Mat& descriptors, bool add_new_words);
+  /// nearest_existing (optional): per row, the nearest word that existed before this call, ratio
+  /// test or not (-1 with an empty vocabulary). A place seen again often fails the ratio test
+  /// against its own earlier word (repeated texture puts a second word close by) and founds a
+  /// new word; loop verification still needs to pair that feature with the earlier one.
+  std::vector<int> quantize(const cv::Mat& descriptors, bool add_new_words,
+                            std::vector<int>* nearest_existing = nullptr);
 
   size_t size() const { return count_; }
   bool binary() const { return binary_; }
