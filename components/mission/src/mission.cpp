@@ -308,7 +308,11 @@ nlohmann::json MissionResult::to_json(const MissionSpec& spec) const {
                {"map_rebuilds", slam.map_rebuilds},
                {"ate_vo_rmse_m", slam.ate_vo_rmse_m},
                {"ate_slam_rmse_m", slam.ate_slam_rmse_m},
-               {"ate_keyframes_rmse_m", slam.ate_keyframes_rmse_m}};
+               {"ate_keyframes_rmse_m", slam.ate_keyframes_rmse_m},
+               {"step_ms", {{"signature", stat(slam.signature_ms)},
+                            {"loop_closure", stat(slam.loop_closure_ms)},
+                            {"optimization", stat(slam.optimization_ms)},
+                            {"total", stat(slam.total_ms)}}}};
   if (realtime.enabled) {
     auto stage = [&](const StageRecord& r) { return nlohmann::json{{"frames", r.frames}, {"latency_ms", stat(r.latency_ms)}}; };
     j["realtime"] = {{"camera_rate_hz", realtime.camera_rate_hz},
@@ -772,6 +776,12 @@ class Scorer {
     if (!slam) return;
     r->slam.nodes = static_cast<int>(slam->num_nodes());
     for (const auto& e : slam->loop_events()) (e.accepted ? r->slam.loops_accepted : r->slam.loops_rejected)++;
+    for (const graph_slam::NodeStatistics& st : slam->statistics()) {
+      r->slam.signature_ms.push_back(st.signature_ms);
+      r->slam.loop_closure_ms.push_back(st.loop_closure_ms);
+      if (st.optimization_ms > 0) r->slam.optimization_ms.push_back(st.optimization_ms);
+      r->slam.total_ms.push_back(st.total_ms);
+    }
     // Keyframe stamps are frame stamps: look the true position up by time.
     const std::vector<Eigen::Isometry3d> poses = slam->poses();
     double sq = 0;

@@ -35,7 +35,11 @@ struct PassCriteria {
 /// closures correct map->odom, and the mapper re-integrates its keyframes at the corrected poses.
 struct SlamSettings {
   bool enabled = true;
-  double keyframe_translation_m = 0.25;  ///< VO keyframe distance = SLAM node spacing, m
+  /// VO keyframe distance = SLAM node spacing, m. A node costs one word search over the whole
+  /// vocabulary (~80 ms at 640x480 on loop_course), and the vocabulary grows with the scene seen,
+  /// not with the node count: 0.5 m nodes (thesis: 0.18-0.54 m) halve SLAM's CPU against 0.25 m
+  /// and closed more loops on loop_course (lockstep 17 vs 12, keyframe ATE 0.134 vs 0.138 m).
+  double keyframe_translation_m = 0.5;
   double keyframe_rotation_deg = 15.0;   ///< VO keyframe rotation threshold, degrees
   double loop_threshold = 0.11;          ///< Bayes-filter acceptance (GraphSlam filter.accept_threshold)
   int min_inliers = 20;                  ///< PnP inliers to accept a loop
@@ -106,6 +110,9 @@ struct SlamStats {
   double ate_vo_rmse_m = 0;    ///< VO alone (T_odom_base), per frame, as it would have been flown
   double ate_slam_rmse_m = 0;  ///< SLAM-corrected estimate per frame (causal: what was flown)
   double ate_keyframes_rmse_m = 0;  ///< optimised keyframe poses after the final optimisation
+  /// Per node, ms (GraphSlam's own NodeStatistics): bag-of-words signature, loop search + Bayes
+  /// filter + verification, pose-graph optimisation (nodes that ran one), and the whole step.
+  std::vector<double> signature_ms, loop_closure_ms, optimization_ms, total_ms;
 };
 
 /// One pipeline stage in real time: frames it finished and the latency image stamp -> its output.
