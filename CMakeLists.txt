@@ -21,6 +21,7 @@ option(KESTREL_BUILD_TESTS "Build unit and integration tests" ON)
 option(KESTREL_ENABLE_SIMD "Use SSE/NEON intrinsics (baseline ISA of the target, runtime-dispatched AVX2 where available)" ON)
 set(KESTREL_COMPONENTS "" CACHE STRING "Semicolon list of component folders to build (empty = all). Lets one work on a component without building the rest.")
 set(KESTREL_SANITIZE "" CACHE STRING "Sanitizers: empty, address (ASan+UBSan) or thread")
+set(KESTREL_SANITIZE_TIMEOUT_FACTOR 5 CACHE STRING "CTest timeouts are multiplied by this in sanitizer builds")
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

@@ -48,6 +48,11 @@ function(kestrel_test name)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
+  # Timeouts are sized for Release; instrumented code runs several times slower (and the
+  # sanitizer runs are niced on a shared machine), which is not a finding.
+  if(KESTREL_SANITIZE)
+    math(EXPR ARG_TIMEOUT "${ARG_TIMEOUT} * ${KESTREL_SANITIZE_TIMEOUT_FACTOR}")
+  endif()
   kestrel_allocate_test_domain(domain)
   set_tests_properties(${name} PROPERTIES TIMEOUT ${ARG_TIMEOUT}
     ENVIRONMENT "KESTREL_SOURCE_DIR=${CMAKE_SOURCE_DIR};KESTREL_BINARY_DIR=${CMAKE_BINARY_DIR};KESTREL_BIN=${CMAKE_BINARY_DIR}/bin/kestrel;KESTREL_DOMAIN_ID=${domain};CYCLONEDDS_URI=file://${CMAKE_SOURCE_DIR}/config/cyclonedds/loopback.xml")

@@ -4,31 +4,49 @@
 #
 #   tools/sanitize.sh [address|thread|all] [components]
 #
-# components: a KESTREL_COMPONENTS list (default: the runtime and the DDS components whose
-# integration tests exercise it; integration_runtime_test needs `demo`). Cyclone DDS itself is not
-# instrumented; reports whose stack is entirely inside libddsc are suppressed
-# (tools/sanitizers/*.supp), Kestrel frames never are.
+# components: a KESTREL_COMPONENTS list; "all" (the default) builds every component folder, as
+# the plain build does. The old quick set `runtime;demo;recorder;security;octomap_mapper;dstar_planner`
+# covers the runtime and its DDS integration tests (integration_runtime_test needs `demo`).
+# Cyclone DDS itself is not instrumented; reports whose stack is entirely inside libddsc are
+# suppressed (tools/sanitizers/*.supp), Kestrel frames never are.
 #
-# Environment: KESTREL_JOBS (build and ctest jobs, default 1), KESTREL_NICE (default 5),
-# KESTREL_SANITIZE_DIR_SUFFIX (build-asan<suffix>/build-tsan<suffix>, so two people can run
-# different component sets at once), KESTREL_CTEST_REGEX (only tests matching it, `ctest -R`).
+# Environment:
+#   KESTREL_JOBS                 build and ctest jobs (default 1: the machine is shared)
+#   KESTREL_NICE                 nice level of configure, build and tests (default 5)
+#   KESTREL_SANITIZE_DIR_SUFFIX  build-asan<suffix>/build-tsan<suffix>, so two people can run
+#                                different component sets at once
+#   KESTREL_BUILD_TARGETS        space-separated targets to build instead of everything, in
+#                                order (a slow machine can run part of the suite first)
+#   KESTREL_CTEST_REGEX          only tests matching it (`ctest -R`)
+#   KESTREL_CTEST_EXCLUDE_LABELS labels not run (`ctest -LE`, default "long|browser"; set it to
+#                                "browser" with a KESTREL_CTEST_REGEX to run one long test)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 which="${1:-all}"
-components="${2:-runtime;demo;recorder;security;octomap_mapper;dstar_planner}"
-# One job by default: the machine is shared (KESTREL_JOBS overrides).
+components="${2:-all}"
+if [[ "$components" == "all" ]]; then components=""; fi
 jobs="${KESTREL_JOBS:-1}"
 nice="nice -n ${KESTREL_NICE:-5}"
+exclude="${KESTREL_CTEST_EXCLUDE_LABELS-long|browser}"
 
 run_one() {
   local kind="$1" dir="build-$2${KESTREL_SANITIZE_DIR_SUFFIX:-}"
-  cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DKESTREL_SANITIZE="$kind" \
+  # RelWithDebInfo puts the build directory into the debug info, so ccache only hits within one
+  # directory unless the build directory is hashed out (the sources are the same checkout).
+  export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
+  $nice cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DKESTREL_SANITIZE="$kind" \
     -DKESTREL_COMPONENTS="$components" \
     $(command -v ccache >/dev/null && echo -DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
-  $nice cmake --build "$dir" -j"$jobs"
+  if [[ -n "${KESTREL_BUILD_TARGETS:-}" ]]; then
+    local target
+    for target in $KESTREL_BUILD_TARGETS; do $nice cmake --build "$dir" -j"$jobs" --target "$target"; done
+  else
+    $nice cmake --build "$dir" -j"$jobs"
+  fi
   local filter=()
-  if [[ -n "${KESTREL_CTEST_REGEX:-}" ]]; then filter=(-R "$KESTREL_CTEST_REGEX"); fi
-  $nice ctest --test-dir "$dir" -LE "long|browser" "${filter[@]}" -j"$jobs" --output-on-failure
+  if [[ -n "${KESTREL_CTEST_REGEX:-}" ]]; then filter+=(-R "$KESTREL_CTEST_REGEX"); fi
+  if [[ -n "$exclude" ]]; then filter+=(-LE "$exclude"); fi
+  $nice ctest --test-dir "$dir" "${filter[@]}" -j"$jobs" --output-on-failure
 }
 
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1"
@@ -40,5 +58,5 @@ case "$which" in
   address) run_one address asan ;;
   thread) run_one thread tsan ;;
   all) run_one address asan; run_one thread tsan ;;
-  *) echo "usage: tools/sanitize.sh [address|thread|all] [components]" >&2; exit 2 ;;
+  *) echo "usage: tools/sanitize.sh [address|thread|all] [components|all]" >&2; exit 2 ;;
 esac
