@@ -490,17 +490,41 @@ struct UpdateContext {
   float occ_threshold;
   float dynamic_clear;
   std::vector<LeafRecord>* changed;
+  const HitHistory* history = nullptr;  ///< non-null: the hit-memory rule (dynamic_clear_max_hits)
+  unsigned max_hits = 0;
+  unsigned floor_hits = 0;
+  float floor = 0.0f;                   ///< lowest log-odds free rays give a voxel hit >= floor_hits times
   size_t skipped = 0;
+  size_t boosted = 0;
 };
 
-inline float effective_update(const UpdateContext& c, const Item& item, float current) {
-  if (c.dynamic_clear < 0.0f && item.strong && item.update < 0.0f && current > c.occ_threshold)
-    return c.dynamic_clear;
-  return item.update;
+/// What a key's update does to a voxel holding `current`: the log-odds to add and the lower clamp.
+struct Decision {
+  float update;
+  float lower;
+  bool boosted;
+};
+
+inline Decision decide(const UpdateContext& c, const Item& item, float current) {
+  Decision d{item.update, c.clamp_min, false};
+  if (!(c.dynamic_clear < 0.0f && item.update < 0.0f)) return d;
+  if (c.history == nullptr) {
+    if (item.strong && current > c.occ_threshold) d = {c.dynamic_clear, c.clamp_min, true};
+    return d;
+  }
+  // Below the floor and free, a voxel follows OctoMap's rule whatever its record: no lookup.
+  if (current < c.floor && current <= c.occ_threshold) return d;
+  const unsigned hits = c.history->count(item.code);
+  if (hits >= c.floor_hits) d.lower = c.floor;
+  if (item.strong && current > c.occ_threshold && hits < c.max_hits) {
+    d.update = c.dynamic_clear;
+    d.boosted = true;
+  }
+  return d;
 }
 
-inline bool aborts(const UpdateContext& c, float update, float current) {
-  return (update >= 0.0f && current >= c.clamp_max) || (update <= 0.0f && current <= c.clamp_min);
+inline bool aborts(const UpdateContext& c, const Decision& d, float current) {
+  return (d.update >= 0.0f && current >= c.clamp_max) || (d.update <= 0.0f && current <= d.lower);
 }
 
 /// One descent over Morton-sorted unique keys [begin, end) below `node` (at `depth`).
@@ -510,18 +534,19 @@ bool update_recursive(UpdateContext& c, OcTreeNode* node, unsigned depth, Item* 
   octomap::OcTree& tree = *c.tree;
   if (depth == 16) {
     Item& item = *begin;  // keys are unique, so exactly one item reaches a leaf
-    float update = item.update;
+    Decision d{item.update, c.clamp_min, false};
     if (!just_created) {
       const float current = node->getLogOdds();
-      update = effective_update(c, item, current);
-      if (aborts(c, update, current)) {
+      d = decide(c, item, current);
+      if (aborts(c, d, current)) {
         ++c.skipped;
         return false;
       }
+      c.boosted += d.boosted;
     }
-    node->addValue(update);
-    if (node->getLogOdds() < c.clamp_min)
-      node->setLogOdds(c.clamp_min);
+    node->addValue(d.update);
+    if (node->getLogOdds() < d.lower)
+      node->setLogOdds(d.lower);
     else if (node->getLogOdds() > c.clamp_max)
       node->setLogOdds(c.clamp_max);
     if (c.changed) c.changed->push_back({key_from_morton(item.code), 16, node->getLogOdds()});
@@ -535,7 +560,7 @@ bool update_recursive(UpdateContext& c, OcTreeNode* node, unsigned depth, Item* 
     bool any = false;
     for (Item* it = begin; it != end; ++it) {
       if (it->skip) continue;
-      it->skip = aborts(c, effective_update(c, *it, current), current);
+      it->skip = aborts(c, decide(c, *it, current), current);
       if (it->skip) ++c.skipped;
       any = any || !it->skip;
     }
@@ -643,17 +668,90 @@ uint64_t morton_code(const OcTreeKey& key) {
   return spread_bits(key[0]) | (spread_bits(key[1]) << 1) | (spread_bits(key[2]) << 2);
 }
 
+HitHistory::HitHistory(size_t max_voxels) : max_voxels_(max_voxels) {}
+
+size_t HitHistory::find_slot(uint64_t morton) const {
+  const size_t mask = slots_.size() - 1;
+  // Fibonacci hashing: neighbouring Morton codes (neighbouring voxels) spread over the table.
+  size_t i = static_cast<size_t>((morton * 0x9E3779B97F4A7C15ull) >> 20) & mask;
+  while (slots_[i] != 0 && (slots_[i] >> 8) != morton) i = (i + 1) & mask;
+  return i;
+}
+
+unsigned HitHistory::count(uint64_t morton) const {
+  if (size_ == 0) return 0;
+  return static_cast<unsigned>(slots_[find_slot(morton)] & 0xFF);
+}
+
+void HitHistory::add_hit(uint64_t morton, unsigned hits) {
+  if (hits == 0) return;
+  if (slots_.empty() || 2 * (size_ + 1) > slots_.size()) grow();
+  const size_t i = find_slot(morton);
+  if (slots_[i] == 0) {
+    if (size_ >= max_voxels_) {
+      ++dropped_;
+      return;
+    }
+    ++size_;
+    slots_[i] = (morton << 8) | std::min(hits, 255u);
+    return;
+  }
+  const unsigned n = std::min(static_cast<unsigned>(slots_[i] & 0xFF) + hits, 255u);
+  slots_[i] = (slots_[i] & ~uint64_t{0xFF}) | n;
+}
+
+void HitHistory::grow() {
+  // Past the record limit the table stops growing (new voxels are dropped in add_hit).
+  if (!slots_.empty() && size_ >= max_voxels_) return;
+  std::vector<uint64_t> old;
+  old.swap(slots_);
+  slots_.assign(old.empty() ? 1024 : old.size() * 2, 0);
+  for (uint64_t v : old)
+    if (v != 0) slots_[find_slot(v >> 8)] = v;
+}
+
+void HitHistory::clear() {
+  slots_.clear();
+  slots_.shrink_to_fit();
+  size_ = 0;
+  dropped_ = 0;
+}
+
+void seed_hit_history(const octomap::OcTree& tree, HitHistory* history) {
+  const double hit = tree.getProbHitLog();
+  for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it) {
+    if (!tree.isNodeOccupied(*it)) continue;
+    const unsigned hits = static_cast<unsigned>(std::min(255.0, std::ceil(it->getLogOdds() / hit - 1e-4)));
+    // A pruned leaf stands for every finest voxel of its cube.
+    const unsigned low = 16u - static_cast<unsigned>(it.getDepth());
+    const OcTreeKey c = it.getKey();
+    const int half = low == 0 ? 0 : 1 << (low - 1);
+    const int n = 1 << low;
+    for (int dz = 0; dz < n; ++dz)
+      for (int dy = 0; dy < n; ++dy)
+        for (int dx = 0; dx < n; ++dx)
+          history->add_hit(morton_code(OcTreeKey(static_cast<uint16_t>(c[0] - half + dx),
+                                                 static_cast<uint16_t>(c[1] - half + dy),
+                                                 static_cast<uint16_t>(c[2] - half + dz))),
+                           std::max(hits, 1u));
+  }
+}
+
 FastIntegrator::FastIntegrator(IntegratorOptions options) : options_(options) {
   if (options_.threads < 1) options_.threads = 1;
   if (!(options_.dynamic_clear_log_odds <= 0.0f))
     throw std::invalid_argument("dynamic_clear_log_odds must be <= 0");
   if (!(options_.dynamic_clear_core_radius >= 0.0))
     throw std::invalid_argument("dynamic_clear_core_radius must be >= 0");
+  if (options_.dynamic_clear_max_hits < 0 || options_.dynamic_clear_max_hits > 255)
+    throw std::invalid_argument("dynamic_clear_max_hits must be in [0, 255]");
+  if (options_.dynamic_clear_floor_hits < 1 || options_.dynamic_clear_floor_hits > 255)
+    throw std::invalid_argument("dynamic_clear_floor_hits must be in [1, 255]");
 }
 
 IntegrationStats FastIntegrator::insert(octomap::OcTree& tree, const std::vector<point3d>& points,
                                         const point3d& origin, const std::vector<point3d>& free_ray_ends,
-                                        std::vector<LeafRecord>* changed) {
+                                        std::vector<LeafRecord>* changed, HitHistory* history) {
   IntegrationStats stats;
   stats.points = points.size();
   stats.free_rays = free_ray_ends.size();
@@ -812,10 +910,23 @@ IntegrationStats FastIntegrator::insert(octomap::OcTree& tree, const std::vector
                     static_cast<float>(tree.getOccupancyThresLog()),
                     options_.dynamic_clear_log_odds,
                     changed};
+  if (history != nullptr && options_.dynamic_clear_log_odds < 0.0f && options_.dynamic_clear_max_hits > 0) {
+    ctx.history = history;
+    ctx.max_hits = static_cast<unsigned>(options_.dynamic_clear_max_hits);
+    ctx.floor_hits = static_cast<unsigned>(std::max(options_.dynamic_clear_floor_hits, 1));
+    // One miss under the threshold: a hit (log-odds > -miss for any prob_hit > 1 - prob_miss)
+    // lifts such a voxel back over it.
+    ctx.floor = std::max(ctx.occ_threshold + miss, ctx.clamp_min);
+    // A key is hit or free in a frame, never both, so counting this frame's hits first cannot
+    // change a decision about a free key of the same frame.
+    for (const Item& it : items)
+      if (it.update > 0.0f) history->add_hit(it.code);
+  }
   bool root_created = false;
   OcTreeNode* root = ensure_root(tree, &root_created);
   update_recursive(ctx, root, 0, items.data(), items.data() + items.size(), root_created);
   stats.skipped_keys = ctx.skipped;
+  stats.boosted_keys = ctx.boosted;
   return stats;
 }
 

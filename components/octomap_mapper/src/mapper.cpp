@@ -27,6 +27,8 @@ IntegratorOptions integrator_options(const MapperOptions& o) {
   io.threads = o.threads;
   io.dynamic_clear_log_odds = static_cast<float>(o.dynamic_clear_log_odds);
   io.dynamic_clear_core_radius = o.dynamic_clear_core_radius;
+  io.dynamic_clear_max_hits = o.dynamic_clear_max_hits;
+  io.dynamic_clear_floor_hits = o.dynamic_clear_floor_hits;
   return io;
 }
 
@@ -42,6 +44,10 @@ void validate(const MapperOptions& o) {
   if (!(o.dynamic_clear_log_odds <= 0.0)) bad("dynamic_clear_log_odds", "must be <= 0");
   if (!(o.dynamic_clear_core_radius >= 0.0 && o.dynamic_clear_core_radius <= 1.0))
     bad("dynamic_clear_core_radius", "must be in [0, 1] voxel edges");
+  if (o.dynamic_clear_max_hits < 0 || o.dynamic_clear_max_hits > 255)
+    bad("dynamic_clear_max_hits", "must be in [0, 255] updates");
+  if (o.dynamic_clear_floor_hits < 1 || o.dynamic_clear_floor_hits > 255)
+    bad("dynamic_clear_floor_hits", "must be in [1, 255] updates");
   if (o.threads < 1) bad("threads", "must be >= 1");
   if (!(o.rebuild_min_shift_voxels >= 0.0) || !std::isfinite(o.rebuild_min_shift_voxels))
     bad("rebuild_min_shift_voxels", "must be finite and >= 0");
@@ -62,6 +68,10 @@ MapperOptions MapperOptions::from_parameters(const Parameters& p) {
   o.dynamic_clear_log_odds = p.get_double("dynamic_clear_log_odds", o.dynamic_clear_log_odds, -100.0, 0.0);
   o.dynamic_clear_core_radius =
       p.get_double("dynamic_clear_core_radius", o.dynamic_clear_core_radius, 0.0, 1.0);
+  o.dynamic_clear_max_hits =
+      static_cast<int>(p.get_int("dynamic_clear_max_hits", o.dynamic_clear_max_hits, 0, 255));
+  o.dynamic_clear_floor_hits =
+      static_cast<int>(p.get_int("dynamic_clear_floor_hits", o.dynamic_clear_floor_hits, 1, 255));
   o.ground_filter = p.get_bool("ground_filter", o.ground_filter);
   o.ground_z = p.get_double("ground_z", o.ground_z);
   o.threads = static_cast<int>(p.get_int("threads", o.threads, 1, 64));
@@ -74,7 +84,9 @@ MapperOptions MapperOptions::from_parameters(const Parameters& p) {
 }
 
 Mapper::Mapper(MapperOptions options)
-    : options_((validate(options), options)), integrator_(integrator_options(options_)) {
+    : options_((validate(options), options)),
+      integrator_(integrator_options(options_)),
+      history_(std::make_unique<HitHistory>()) {
   if (!options_.load_path.empty() && file_exists(options_.load_path)) {
     tree_ = load_map(options_.load_path);
     if (std::fabs(tree_->getResolution() - options_.resolution) > 1e-9)
@@ -82,6 +94,7 @@ Mapper::Mapper(MapperOptions options)
                        "map resolution " + std::to_string(tree_->getResolution()) + " differs from the configured " +
                            std::to_string(options_.resolution));
     configure_tree(*tree_);
+    seed_hit_history(*tree_, history_.get());
     KLOG_INFO("mapper", "continuing map " << options_.load_path << " (" << tree_->getNumLeafNodes() << " leaves)");
   } else {
     tree_ = make_tree();
@@ -107,7 +120,8 @@ std::unique_ptr<octomap::OcTree> Mapper::make_tree() const {
   return tree;
 }
 
-IntegrationStats Mapper::integrate(octomap::OcTree& tree, const Keyframe& frame, std::vector<LeafRecord>* changed) {
+IntegrationStats Mapper::integrate(octomap::OcTree& tree, HitHistory* history, const Keyframe& frame,
+                                  std::vector<LeafRecord>* changed) {
   const Eigen::Isometry3d& T = frame.T_map_camera;
   std::vector<octomap::point3d> points;
   std::vector<octomap::point3d> free_ends;
@@ -140,7 +154,7 @@ IntegrationStats Mapper::integrate(octomap::OcTree& tree, const Keyframe& frame,
   for (const Eigen::Vector3f& d : frame.free_rays) add_free(d);
   const Eigen::Vector3d o = T.translation();
   const octomap::point3d origin(static_cast<float>(o.x()), static_cast<float>(o.y()), static_cast<float>(o.z()));
-  return integrator_.insert(tree, points, origin, free_ends, changed);
+  return integrator_.insert(tree, points, origin, free_ends, changed, history);
 }
 
 InsertResult Mapper::insert(const std::vector<Eigen::Vector3f>& points_camera,
@@ -158,7 +172,7 @@ InsertResult Mapper::insert(const std::vector<Eigen::Vector3f>& points_camera,
   frame.free_rays = free_rays_camera;
   frame.T_map_camera = T_map_camera;
   frame.T_map_camera_mapped = T_map_camera;
-  result.stats = integrate(*tree_, frame, &result.delta.records);
+  result.stats = integrate(*tree_, history_.get(), frame, &result.delta.records);
   ++sequence_;
   result.delta.sequence = sequence_;
   result.delta.resolution = tree_->getResolution();
@@ -204,6 +218,7 @@ size_t Mapper::update_poses(const std::map<int64_t, Eigen::Isometry3d>& poses) {
   for (auto& kv : keyframes_) kv.second.T_map_camera_mapped = kv.second.T_map_camera;
   if (rebuild_thread_.joinable()) rebuild_thread_.join();  // a newer correction supersedes it
   rebuilt_tree_.reset();
+  rebuilt_history_.reset();
   rebuild_done_ = false;
   rebuild_active_ = true;
   inserted_during_rebuild_.clear();
@@ -213,8 +228,10 @@ size_t Mapper::update_poses(const std::map<int64_t, Eigen::Isometry3d>& poses) {
   for (const auto& kv : keyframes_) frames->push_back(kv.second);
   rebuild_thread_ = std::thread([this, frames]() {
     auto tree = make_tree();
-    for (const Keyframe& f : *frames) integrate(*tree, f, nullptr);
+    auto history = std::make_unique<HitHistory>(history_->max_voxels());
+    for (const Keyframe& f : *frames) integrate(*tree, history.get(), f, nullptr);
     rebuilt_tree_ = std::move(tree);
+    rebuilt_history_ = std::move(history);
     rebuild_done_ = true;
   });
   return moved;
@@ -228,10 +245,11 @@ std::optional<OctreeDelta> Mapper::poll_rebuild() {
   rebuild_active_ = false;
   for (int64_t id : inserted_during_rebuild_) {
     auto it = keyframes_.find(id);
-    if (it != keyframes_.end()) integrate(*rebuilt_tree_, it->second, nullptr);
+    if (it != keyframes_.end()) integrate(*rebuilt_tree_, rebuilt_history_.get(), it->second, nullptr);
   }
   inserted_during_rebuild_.clear();
   tree_ = std::move(rebuilt_tree_);
+  history_ = std::move(rebuilt_history_);
   KLOG_INFO("mapper", "re-integrated " << keyframes_.size() << " keyframes after a pose update");
   return discontinuity();
 }
@@ -254,8 +272,10 @@ OctreeDelta Mapper::clear() {
   if (rebuild_thread_.joinable()) rebuild_thread_.join();
   rebuild_active_ = false;
   rebuilt_tree_.reset();
+  rebuilt_history_.reset();
   keyframes_.clear();
   tree_ = make_tree();
+  history_->clear();
   return discontinuity();
 }
 

@@ -196,18 +196,112 @@ TEST(FastIntegrator, CoreRadiusLimitsDynamicClearingToCentreCrossings) {
   }
 }
 
+TEST(FastIntegrator, HitMemoryBoostsOnlyYoungVoxelsAndKeepsOftenHitVoxelsWithinOneMissOfOccupied) {
+  // One voxel on the ray axis; "hit" frames end a ray in it, "free" frames pass a ray through it.
+  const octomap::point3d origin(0.05f, 0.05f, 1.05f);
+  const octomap::point3d voxel(3.05f, 0.05f, 1.05f);
+  const octomap::point3d far(10.05f, 0.05f, 1.05f);  // beyond max range: free to 7 m only
+  const float miss = static_cast<float>(octomap::logodds(0.4));
+  const float clamp_min = static_cast<float>(octomap::logodds(0.1192));
+  for (int max_hits : {0, 16}) {
+    IntegratorOptions o = exact_options(7.0, 1);
+    o.dynamic_clear_log_odds = -2.0f;
+    o.dynamic_clear_max_hits = max_hits;
+    FastIntegrator integrator(o);
+    auto run = [&](int hits, int frees, octomap::OcTree& tree, HitHistory& history) {
+      for (int i = 0; i < hits; ++i) integrator.insert(tree, {voxel}, origin, {}, nullptr, &history);
+      for (int i = 0; i < frees; ++i) integrator.insert(tree, {}, origin, {far}, nullptr, &history);
+      return tree.search(voxel)->getLogOdds();
+    };
+    const uint64_t code = morton_code(make_tree()->coordToKey(voxel));
+    // Young (3 hit updates, like a person walking past): 2 free frames clear it under both rules.
+    {
+      auto tree = make_tree();
+      HitHistory history;
+      EXPECT_LE(run(3, 2, *tree, history), 0.0f) << "max_hits " << max_hits;
+      EXPECT_EQ(history.count(code), max_hits > 0 ? 3u : 0u);
+      // Hit in fewer than dynamic_clear_floor_hits (4) updates: no floor, OctoMap's clamp.
+      EXPECT_FLOAT_EQ(run(0, 30, *tree, history), clamp_min);
+    }
+    // Old (20 hit updates, a structure seen over time): the new rule gives plain misses.
+    {
+      auto tree = make_tree();
+      HitHistory history;
+      const float after_two = run(20, 2, *tree, history);
+      if (max_hits > 0)
+        EXPECT_GT(after_two, 2.0f);  // 3.47 - 2 x 0.41
+      else
+        EXPECT_LE(after_two, 0.0f);
+      // Seen through for a long time: free, but with a hit record never freer than one miss, so
+      // the next hit makes it occupied again. Without the rule it sinks to clamping_min.
+      const float long_free = run(0, 30, *tree, history);
+      EXPECT_FLOAT_EQ(long_free, max_hits > 0 ? miss : clamp_min);
+      const float rehit = run(1, 0, *tree, history);
+      EXPECT_EQ(rehit > 0.0f, max_hits > 0) << "max_hits " << max_hits << ": " << rehit;
+    }
+    // A voxel never hit keeps OctoMap's clamp whatever the rule (free space stays firmly free).
+    {
+      auto tree = make_tree();
+      HitHistory history;
+      EXPECT_FLOAT_EQ(run(0, 30, *tree, history), clamp_min);
+    }
+  }
+}
+
+TEST(FastIntegrator, AVoxelHitInAFrameGetsNoMissFromTheSameFrame) {
+  // Occupied wins within a frame (OctoMap's computeUpdate): a ray ending in the voxel and another
+  // passing through it in the same frame give exactly one hit, with or without dynamic clearing.
+  const octomap::point3d origin(0.05f, 0.05f, 1.05f);
+  const octomap::point3d voxel(3.05f, 0.05f, 1.05f);
+  const octomap::point3d behind(5.05f, 0.05f, 1.05f);
+  for (float boost : {0.0f, -2.0f}) {
+    IntegratorOptions o = exact_options(7.0, 1);
+    o.dynamic_clear_log_odds = boost;
+    o.dynamic_clear_max_hits = 16;
+    FastIntegrator integrator(o);
+    auto tree = make_tree();
+    HitHistory history;
+    for (int i = 0; i < 3; ++i) integrator.insert(*tree, {voxel, behind}, origin, {behind}, nullptr, &history);
+    EXPECT_FLOAT_EQ(tree->search(voxel)->getLogOdds(), 3.0f * static_cast<float>(octomap::logodds(0.7)));
+  }
+}
+
+TEST(HitHistory, CountsSaturatesGrowsAndStaysBounded) {
+  HitHistory h(3000);
+  EXPECT_EQ(h.count(42), 0u);
+  for (int i = 0; i < 300; ++i) h.add_hit(42);
+  EXPECT_EQ(h.count(42), 255u);
+  // Far beyond the initial table: every record survives the rehashing.
+  for (uint64_t c = 1000; c < 3999; ++c) h.add_hit(c * 7919, static_cast<unsigned>(c % 5 + 1));
+  EXPECT_EQ(h.size(), 3000u);
+  EXPECT_EQ(h.dropped(), 0u);
+  for (uint64_t c = 1000; c < 3999; ++c) ASSERT_EQ(h.count(c * 7919), c % 5 + 1) << c;
+  h.add_hit(1);  // the bound: no new record, counted
+  EXPECT_EQ(h.count(1), 0u);
+  EXPECT_EQ(h.dropped(), 1u);
+  h.add_hit(1000 * 7919);  // existing records still count
+  EXPECT_EQ(h.count(1000 * 7919), 2u);
+  EXPECT_LE(h.memory_bytes(), 8u * 8192u);
+  h.clear();
+  EXPECT_EQ(h.size(), 0u);
+  EXPECT_EQ(h.count(42), 0u);
+}
+
 TEST(FastIntegrator, CoreRadiusIsIgnoredWithoutDynamicClearing) {
   // The standard sensor model must stay identical to OctoMap whatever the core radius.
   std::mt19937 rng(7);
   IntegratorOptions o = exact_options(7.0, 1);
   o.dynamic_clear_core_radius = 0.5;
+  o.dynamic_clear_max_hits = 16;  // and so is the hit memory
   FastIntegrator integrator(o);
   auto reference = make_tree();
   auto fast = make_tree();
+  HitHistory history;
   const octomap::point3d origin(0.013f, 0.021f, 1.1f);
   const auto pts = random_cloud(rng, origin, 3000, 9.0);
   octomap_insert(*reference, testing::MapFrame{pts, {}, origin}, 7.0);
-  integrator.insert(*fast, pts, origin);
+  integrator.insert(*fast, pts, origin, {}, nullptr, &history);
+  EXPECT_EQ(history.size(), 0u);
   std::string why;
   EXPECT_TRUE(trees_identical(*reference, *fast, &why)) << why;
 }

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -137,9 +138,24 @@ TEST(MapIo, AutosaveAndRestartContinueTheMap) {
   Mapper restarted(o);
   std::string why;
   ASSERT_TRUE(trees_identical(*saved, restarted.tree(), &why)) << why;
+  // Hit counts are not saved: every occupied voxel of the loaded map gets the fewest hit updates
+  // that explain its log-odds (so dynamic clearing keeps treating the loaded structure as seen).
+  size_t occupied_voxels = 0;
+  for (auto it = saved->begin_leafs(); it != saved->end_leafs(); ++it) {
+    if (!saved->isNodeOccupied(*it)) continue;
+    occupied_voxels += size_t{1} << (3 * (16 - it.getDepth()));
+    if (it.getDepth() == 16) {
+      const unsigned expected = static_cast<unsigned>(std::ceil(it->getLogOdds() / saved->getProbHitLog() - 1e-4));
+      ASSERT_EQ(restarted.hit_history().count(morton_code(it.getKey())), expected);
+    }
+  }
+  ASSERT_GT(occupied_voxels, 0u);
+  EXPECT_EQ(restarted.hit_history().size(), occupied_voxels);
   const auto f = scene.render(cam, poses[2]);
   restarted.insert(f.points, f.free_rays, poses[2]);
   EXPECT_GT(restarted.tree().size(), saved->size());
+  restarted.clear();
+  EXPECT_EQ(restarted.hit_history().size(), 0u);
   MapperOptions wrong = o;
   wrong.resolution = 0.2;
   EXPECT_THROW(Mapper bad(wrong), InputError);

@@ -262,6 +262,12 @@ TEST(Mapper, BadInputIsRejected) {
   o = MapperOptions();
   o.rebuild_min_shift_voxels = -1.0;
   EXPECT_THROW(Mapper m(o), InputError);
+  o = MapperOptions();
+  o.dynamic_clear_max_hits = 256;
+  EXPECT_THROW(Mapper m(o), InputError);
+  o = MapperOptions();
+  o.dynamic_clear_floor_hits = 0;
+  EXPECT_THROW(Mapper m(o), InputError);
   EXPECT_THROW(mapper.update_poses({{0, bad}}), InputError);
   // NaN points are dropped, not inserted.
   std::vector<Eigen::Vector3f> pts{Eigen::Vector3f(std::nanf(""), 0, 1), Eigen::Vector3f(0, 0, 2)};

@@ -49,21 +49,10 @@ processes:
     components:
       - type: octomap_mapper
         name: octomap_mapper
-        # The iron structure's thin wing plates (0.06 m, at flight height, seen nearly edge-on) fill a
-        # fraction of each 0.1 m voxel, so most rays through those voxels pass the plate and only a
-        # few frames hit it. With the mapper's defaults the map lost them, the planner planned
-        # through them and every return leg passed 0.36-0.89 m from the wing (issue 11;
-        # tests/soak/README.md "Clearance", soak_map_test). Hence, for this static world:
-        #   dynamic_clear_log_odds 0: plain OctoMap misses; the default boosted miss (-2.0, meant for
-        #     people walking away) let two grazing frames undo any number of hits;
-        #   clamping_min 0.4 (log-odds -0.41, default 0.1192 = -2.0): free space is never believed so
-        #     firmly that one stereo hit cannot make the voxel occupied again (it took 3 hits);
-        #   prob_miss 0.45 (log-odds -0.2, default 0.4 = -0.41): a hit outweighs four grazing misses.
-        # In a static world the price is slower clearing of spurious stereo points (detours, not
-        # clearance). Replayed 10-minute flight (soak_map_test, KESTREL_SOAK_FLIGHT): positions < 1 m
-        # from an obstacle left open in the planner's grid 48 of 64 without prob_miss, 19 with it.
+        # The mapper's defaults on purpose: its dynamic clearing keeps thin structures seen edge-on
+        # (hit memory, docs/mapping.md), which soak_map_test checks on a recorded soak flight.
         parameters: {resolution: 0.1, max_range: 7.0, threads: 1, snapshot_period_s: 2, publish_octomap_full: false,
-                     pose_topic: /sim/ground_truth, dynamic_clear_log_odds: 0.0, clamping_min: 0.4, prob_miss: 0.45}
+                     pose_topic: /sim/ground_truth}
   - name: planner
     components:
       - type: dstar_planner

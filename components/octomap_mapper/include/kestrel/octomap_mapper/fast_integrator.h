@@ -44,8 +44,46 @@ struct IntegratorOptions {
   /// rays only clip keep the sensor's plain miss. 0 = every crossed voxel (the original rule).
   /// Unused while dynamic_clear_log_odds == 0. Costs one extra scalar traversal of the frame's rays.
   double dynamic_clear_core_radius = 0.0;
+  /// Hit memory of dynamic clearing (needs a HitHistory passed to insert()). The boosted miss only
+  /// applies to a voxel hit in fewer than dynamic_clear_max_hits updates (a person walking past is
+  /// hit in a few), and free rays never push a voxel hit in at least dynamic_clear_floor_hits
+  /// updates below one miss under the occupancy threshold, so a thin plate seen edge-on (most rays
+  /// pass it) is occupied again by its next hit instead of needing three. Counted in updates, not
+  /// seconds (16 = 3.2 s of hits at 5 Hz, 0.8 s at 20 Hz). max_hits 0 = off (the unconditional
+  /// boost, no floor). Unused while dynamic_clear_log_odds == 0.
+  int dynamic_clear_max_hits = 0;
+  int dynamic_clear_floor_hits = 4;  ///< [1, 255]; see dynamic_clear_max_hits
   /// Use the portable scalar ray kernel even where the AVX2 kernel could run (benchmarks, tests).
   bool force_scalar = false;
+};
+
+/// Per-voxel count of the map updates in which the voxel was hit (an endpoint fell in it), the
+/// state behind IntegratorOptions::dynamic_clear_max_hits / dynamic_clear_floor_hits. It belongs to one tree (a rebuilt tree
+/// gets its own). Open addressing over 48-bit Morton codes, one 64-bit slot per voxel at <= 1/2
+/// load (<= 16 bytes a voxel), counts saturating at 255. Bounded: at most `max_voxels` records;
+/// voxels hit for the first time after that get none (they are boosted while occupied, no floor)
+/// and are counted in dropped().
+class HitHistory {
+ public:
+  explicit HitHistory(size_t max_voxels = size_t{1} << 22);
+  /// Updates in which the voxel with this Morton code was hit (0 = never, or no record).
+  unsigned count(uint64_t morton) const;
+  /// One more hit update (saturating at 255).
+  void add_hit(uint64_t morton, unsigned hits = 1);
+  size_t size() const { return size_; }
+  size_t dropped() const { return dropped_; }
+  size_t max_voxels() const { return max_voxels_; }
+  size_t memory_bytes() const { return slots_.capacity() * sizeof(uint64_t); }
+  void clear();
+
+ private:
+  size_t find_slot(uint64_t morton) const;  // slot holding `morton`, or the empty slot ending its probe
+  void grow();
+
+  std::vector<uint64_t> slots_;  // (morton << 8) | count, count >= 1; 0 = empty
+  size_t size_ = 0;
+  size_t dropped_ = 0;
+  size_t max_voxels_;
 };
 
 /// Statistics of one integration.
@@ -55,6 +93,7 @@ struct IntegrationStats {
   size_t free_keys = 0;       ///< unique voxels updated as free
   size_t occupied_keys = 0;   ///< unique voxels updated as occupied
   size_t skipped_keys = 0;    ///< updates skipped because the voxel already sat at the clamping bound
+  size_t boosted_keys = 0;    ///< free updates that used the dynamic clearing miss
   size_t overflow_keys = 0;   ///< keys outside the dense bitmap (handled by sort+unique)
   int threads_used = 1;
   const char* kernel = "scalar";  ///< ray kernel that ran: "avx2" (runtime-dispatched) or "scalar"
@@ -71,10 +110,12 @@ class FastIntegrator {
   /// OctoMap uses for a measured ray, without the hit).
   /// If `changed` is non-null it receives the final state of every tree node the update touched
   /// (leaves at depth 16 or pruned parents at depth < 16), Morton-ordered, for octree deltas.
+  /// `history` (this tree's hit counts) is read and updated when dynamic clearing and
+  /// dynamic_clear_max_hits are on; without it the boost applies to every occupied voxel crossed.
   IntegrationStats insert(octomap::OcTree& tree, const std::vector<octomap::point3d>& points,
                           const octomap::point3d& origin,
                           const std::vector<octomap::point3d>& free_ray_ends = {},
-                          std::vector<LeafRecord>* changed = nullptr);
+                          std::vector<LeafRecord>* changed = nullptr, HitHistory* history = nullptr);
 
   const IntegratorOptions& options() const { return options_; }
 
@@ -87,6 +128,10 @@ class FastIntegrator {
 /// children), then the touched inner nodes are pruned or get their max-child occupancy, exactly as
 /// OctoMap's updateNode(lazy_eval=false) leaves them. Throws std::invalid_argument for depth 0/>16.
 void apply_leaf_records(octomap::OcTree& tree, std::vector<LeafRecord> records);
+
+/// Seeds `history` from a map loaded from disk (whose hit counts were not saved): every occupied
+/// voxel gets the fewest hit updates that explain its log-odds, ceil(log_odds / hit log-odds).
+void seed_hit_history(const octomap::OcTree& tree, HitHistory* history);
 
 /// All leaves of `tree` in OctoMap leaf-iterator order (for leaf-by-leaf comparisons).
 std::vector<LeafRecord> collect_leaves(const octomap::OcTree& tree);

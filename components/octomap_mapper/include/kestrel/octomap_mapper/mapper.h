@@ -45,6 +45,15 @@ struct MapperOptions {
   /// The dynamic clearing miss only applies where a free ray passes within this distance (voxel
   /// edges) of the voxel's centre; rays that merely clip a voxel give the plain miss. 0 = any crossing.
   double dynamic_clear_core_radius = 0.0;
+  /// Hit memory of dynamic clearing (per-voxel hit counts, bounded: HitHistory). The boosted miss
+  /// only applies to a voxel hit in fewer than dynamic_clear_max_hits updates (a person walking past
+  /// is hit in a few), and free rays never push a voxel hit in at least dynamic_clear_floor_hits
+  /// updates below one miss under the occupancy threshold, so a thin plate seen edge-on (most rays
+  /// pass it) is occupied again by its next hit instead of needing three. Counted in map updates
+  /// (16 = 3.2 s of hits at 5 Hz, 0.8 s at 20 Hz). max_hits 0 = the unconditional boost, no floor.
+  int dynamic_clear_max_hits = 16;
+  int dynamic_clear_floor_hits = 4;  ///< [1, 255] updates
+
   bool ground_filter = false;       ///< drop endpoints below ground_z (map frame) before insertion
   double ground_z = 0.05;           ///< metres, map frame
   int threads = 2;                  ///< ray-traversal workers
@@ -119,6 +128,8 @@ class Mapper {
   OctreeSnapshot snapshot(bool binary = false) const { return make_snapshot(*tree_, sequence_, binary); }
   const std::map<int64_t, Keyframe>& keyframes() const { return keyframes_; }
   const MapperOptions& options() const { return options_; }
+  /// Per-voxel hit counts of the current map (dynamic_clear_max_hits); seeded from a loaded map.
+  const HitHistory& hit_history() const { return *history_; }
 
   /// Clears the map (the keyframe store too); returns the requires_snapshot delta.
   OctreeDelta clear();
@@ -130,7 +141,8 @@ class Mapper {
  private:
   std::unique_ptr<octomap::OcTree> make_tree() const;
   void configure_tree(octomap::OcTree& tree) const;
-  IntegrationStats integrate(octomap::OcTree& tree, const Keyframe& frame, std::vector<LeafRecord>* changed);
+  IntegrationStats integrate(octomap::OcTree& tree, HitHistory* history, const Keyframe& frame,
+                             std::vector<LeafRecord>* changed);
   OctreeDelta discontinuity();
   /// Longest distance from the camera at which a stored ray of `frame` can change the map (m).
   double lever_arm(const Keyframe& frame) const;
@@ -138,6 +150,7 @@ class Mapper {
   MapperOptions options_;
   FastIntegrator integrator_;
   std::unique_ptr<octomap::OcTree> tree_;
+  std::unique_ptr<HitHistory> history_;  ///< tree_'s hit counts (swapped with it after a rebuild)
   uint64_t sequence_ = 0;
   std::map<int64_t, Keyframe> keyframes_;
   std::vector<int64_t> inserted_during_rebuild_;
@@ -147,6 +160,7 @@ class Mapper {
   std::atomic<bool> rebuild_done_{false};
   bool rebuild_active_ = false;
   std::unique_ptr<octomap::OcTree> rebuilt_tree_;
+  std::unique_ptr<HitHistory> rebuilt_history_;
 };
 
 }  // namespace kestrel::octomap_mapper
