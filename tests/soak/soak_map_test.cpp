@@ -185,8 +185,9 @@ TEST(SoakMap, ThinStructuresTheSoakFliesPastStayInThePlannersMap) {
               mapper_options.dynamic_clear_max_hits, mapper_options.dynamic_clear_floor_hits,
               mapper_options.clamping_min, mapper_options.prob_miss);
   ASSERT_GT(close, 0u) << flight_path << " no longer passes close to an obstacle: the test would check nothing";
-  // The recorded 3-minute flight leaves 6 open (see the top); other flights get the same share.
-  const size_t allowed = flight_env && *flight_env ? close / 16 : 6;
+  // The recorded 3-minute flight leaves 6 open (see the top), a regression bound; any other flight
+  // is judged strictly (data/soak_10min_flight.csv: 19 of 64 open, a known gap, tests/soak/README.md).
+  const size_t allowed = flight_env && *flight_env ? 0 : 6;
   EXPECT_LE(open, allowed) << "the map lost obstacles the flight passed within " << worst
                            << " m of: a planner on it routes paths there (safety radius " << po.grid.safety_radius
                            << " m)";

@@ -515,10 +515,15 @@ inline Decision decide(const UpdateContext& c, const Item& item, float current) 
   // Below the floor and free, a voxel follows OctoMap's rule whatever its record: no lookup.
   if (current < c.floor && current <= c.occ_threshold) return d;
   const unsigned hits = c.history->count(item.code);
-  if (hits >= c.floor_hits) d.lower = c.floor;
   if (item.strong && current > c.occ_threshold && hits < c.max_hits) {
     d.update = c.dynamic_clear;
     d.boosted = true;
+  }
+  if (hits >= c.floor_hits) {
+    d.lower = c.floor;
+    // Half the miss for a voxel hit often (that is not being boosted away): a hit then outweighs
+    // four see-through updates instead of two, which a plate most rays pass needs.
+    if (!d.boosted) d.update = 0.5f * item.update;
   }
   return d;
 }

@@ -223,13 +223,13 @@ TEST(FastIntegrator, HitMemoryBoostsOnlyYoungVoxelsAndKeepsOftenHitVoxelsWithinO
       // Hit in fewer than dynamic_clear_floor_hits (4) updates: no floor, OctoMap's clamp.
       EXPECT_FLOAT_EQ(run(0, 30, *tree, history), clamp_min);
     }
-    // Old (20 hit updates, a structure seen over time): the new rule gives plain misses.
+    // Old (20 hit updates, a structure seen over time): the new rule gives half plain misses.
     {
       auto tree = make_tree();
       HitHistory history;
       const float after_two = run(20, 2, *tree, history);
       if (max_hits > 0)
-        EXPECT_GT(after_two, 2.0f);  // 3.47 - 2 x 0.41
+        EXPECT_GT(after_two, 3.0f);  // half misses: 3.47 - 2 x 0.2 (full plain misses: 2.66)
       else
         EXPECT_LE(after_two, 0.0f);
       // Seen through for a long time: free, but with a hit record never freer than one miss, so

@@ -46,9 +46,10 @@ struct IntegratorOptions {
   double dynamic_clear_core_radius = 0.0;
   /// Hit memory of dynamic clearing (needs a HitHistory passed to insert()). The boosted miss only
   /// applies to a voxel hit in fewer than dynamic_clear_max_hits updates (a person walking past is
-  /// hit in a few), and free rays never push a voxel hit in at least dynamic_clear_floor_hits
-  /// updates below one miss under the occupancy threshold, so a thin plate seen edge-on (most rays
-  /// pass it) is occupied again by its next hit instead of needing three. Counted in updates, not
+  /// hit in a few), and a voxel hit in at least dynamic_clear_floor_hits updates gets half the plain
+  /// miss and is never pushed below one miss under the occupancy threshold, so a thin plate seen
+  /// edge-on (most rays pass it) is occupied again by its next hit instead of needing three, and a
+  /// hit outweighs four see-through updates. Counted in updates, not
   /// seconds (16 = 3.2 s of hits at 5 Hz, 0.8 s at 20 Hz). max_hits 0 = off (the unconditional
   /// boost, no floor). Unused while dynamic_clear_log_odds == 0.
   int dynamic_clear_max_hits = 0;
