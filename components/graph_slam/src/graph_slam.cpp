@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <numeric>
 #include <opencv2/calib3d.hpp>
 #include <unordered_map>
 
@@ -214,6 +215,28 @@ OptimizationSummary GraphSlam::optimize() {
 
 SlamOutput GraphSlam::process(const Keyframe& kf) {
   validate(kf);
+  const size_t cap = impl_->options.max_node_features;
+  if (cap == 0 || kf.keypoints.size() <= cap) return process_validated(kf);
+  std::vector<int> rows(kf.keypoints.size());
+  std::iota(rows.begin(), rows.end(), 0);
+  // Stable: equal responses keep the detector's order, so a run is reproducible.
+  std::stable_sort(rows.begin(), rows.end(),
+                   [&](int a, int b) { return kf.keypoints[a].response > kf.keypoints[b].response; });
+  rows.resize(cap);
+  std::sort(rows.begin(), rows.end());
+  Keyframe strongest = kf;
+  strongest.keypoints.clear();
+  strongest.points_camera.clear();
+  strongest.descriptors = cv::Mat(static_cast<int>(cap), kf.descriptors.cols, kf.descriptors.type());
+  for (size_t i = 0; i < cap; ++i) {
+    strongest.keypoints.push_back(kf.keypoints[rows[i]]);
+    strongest.points_camera.push_back(kf.points_camera[rows[i]]);
+    kf.descriptors.row(rows[i]).copyTo(strongest.descriptors.row(static_cast<int>(i)));
+  }
+  return process_validated(strongest);
+}
+
+SlamOutput GraphSlam::process_validated(const Keyframe& kf) {
   auto& s = *impl_;
   const auto t_start = Clock::now();
   SlamOutput out;

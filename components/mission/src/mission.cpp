@@ -248,6 +248,8 @@ MissionSpec MissionSpec::load(const std::string& path) {
   s.slam.keyframe_rotation_deg = sl.get_double("keyframe_rotation_deg", s.slam.keyframe_rotation_deg, 1, 90);
   s.slam.loop_threshold = sl.get_double("loop_threshold", s.slam.loop_threshold, 0.01, 0.99);
   s.slam.min_inliers = static_cast<int>(sl.get_int("min_inliers", s.slam.min_inliers, 6, 1000));
+  s.slam.max_node_features =
+      static_cast<int>(sl.get_int("max_node_features", s.slam.max_node_features, 0, 100000));
   s.slam.reintegrate_map = sl.get_bool("reintegrate_map", s.slam.reintegrate_map);
   sl.reject_unknown();
   const Parameters rt = p.child("realtime");
@@ -399,6 +401,7 @@ class Pipeline {
       so.T_base_camera = T_base_camera_;
       so.filter.accept_threshold = spec.slam.loop_threshold;
       so.verifier.min_inliers = spec.slam.min_inliers;
+      so.max_node_features = static_cast<size_t>(spec.slam.max_node_features);
       slam_ = std::make_unique<graph_slam::GraphSlam>(so);
       if (async_slam_) slam_thread_ = std::thread([this] { slam_loop(); });
     }

@@ -87,6 +87,10 @@ struct GraphSlamOptions {
   double loop_sigma_rotation = 0.005;    ///< rad
   bool optimize_on_loop = true;          ///< incremental optimisation after each accepted loop
   bool keep_descriptors = false;         ///< keep raw descriptors per node (memory!); word ids are always kept
+  /// A node keeps only its strongest features (by detector response; 0 = all). The word search
+  /// costs features x vocabulary, and the vocabulary grows with the features stored, so the cost
+  /// per node grows with the square of this number; loop verification needs only tens of them.
+  size_t max_node_features = 0;
 };
 
 /// Where a loop hypothesis that the Bayes filter accepted ended up.
@@ -201,6 +205,7 @@ class GraphSlam {
   static GraphSlam load(const std::string& path, GraphSlamOptions options = {});
 
  private:
+  SlamOutput process_validated(const Keyframe& keyframe);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

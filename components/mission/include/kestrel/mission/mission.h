@@ -43,6 +43,10 @@ struct SlamSettings {
   double keyframe_rotation_deg = 15.0;   ///< VO keyframe rotation threshold, degrees
   double loop_threshold = 0.11;          ///< Bayes-filter acceptance (GraphSlam filter.accept_threshold)
   int min_inliers = 20;                  ///< PnP inliers to accept a loop
+  /// Strongest features a node keeps (GraphSlamOptions::max_node_features; 0 = all). The VO
+  /// keeps up to 1000 at 640x480; the word search costs features x vocabulary size. loop_course,
+  /// real time: 300 halved the search (91 -> 46 ms a node) and closed 11-22 loops; 200 closed none.
+  int max_node_features = 300;
   bool reintegrate_map = true;           ///< rebuild the map from keyframes at the corrected poses
 };
 
