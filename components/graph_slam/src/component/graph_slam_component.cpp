@@ -81,7 +81,8 @@ class GraphSlamComponent : public rt::Component {
     o.odom_sigma_translation = p.get_double("odom_sigma_translation", o.odom_sigma_translation, 1e-6, 100.0);
     o.odom_sigma_rotation = p.get_double("odom_sigma_rotation", o.odom_sigma_rotation, 1e-6, 10.0);
     o.optimize_on_loop = p.get_bool("optimize_on_loop", o.optimize_on_loop);
-    o.max_node_features = static_cast<size_t>(p.get_int("max_node_features", 0, 0, 100000));
+    o.max_node_features = static_cast<size_t>(
+        p.get_int("max_node_features", static_cast<long>(o.max_node_features), 0, 100000));
     o.consistency.enabled = p.get_bool("loop_consistency", o.consistency.enabled);
     o.consistency.chi2_threshold =
         p.get_double("loop_consistency_chi2", o.consistency.chi2_threshold, 0.1, 1e6);
