@@ -116,6 +116,7 @@ void StereoOdometryOptions::validate() const {
   need(reference_min_inlier_fraction >= 0 && reference_min_inlier_fraction <= 1, "reference_min_inlier_fraction");
   need(reference_max_translation_m > 0, "reference_max_translation_m");
   need(reference_max_rotation_rad > 0, "reference_max_rotation_rad");
+  need(recovery_max_gap_s >= 0, "recovery_max_gap_s");
   need(reference_gate_chi2 > 0, "reference_gate_chi2");
   need(T_base_camera.matrix().allFinite() && initial_pose.matrix().allFinite(), "T_base_camera/initial_pose");
 }
@@ -191,6 +192,7 @@ void StereoOdometry::adapt_threshold(double detections_per_image) {
 void StereoOdometry::reset() {
   previous_.reset();
   reference_.reset();
+  last_tracked_.reset();
   kalman_.reset();
 }
 
@@ -367,17 +369,25 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
       Matrix6d cov = Matrix6d::Zero();  // of the measurement, base frame (right perturbation)
     };
     const Matrix6d Ad_bc = adjoint(options_.T_base_camera);
+    // The frame tracked last, when the previous one was lost (recovery, see recovery_max_gap_s).
+    const Frame* recovery_source = lost_ && last_tracked_ && last_tracked_ != previous_ &&
+                                           t - last_tracked_->t <= options_.recovery_max_gap_s
+                                       ? last_tracked_.get()
+                                       : nullptr;
     auto attempt = [&](const Frame& src) {
       const bool is_previous = &src == previous_.get();
+      const bool is_recovery = &src == recovery_source;
       // Pose of the previous frame in the source (identity for the previous frame itself, kept
       // exact so frame-to-frame tracking is unchanged by the reference bookkeeping).
       const Eigen::Isometry3d T_src_prev =
           is_previous ? Eigen::Isometry3d::Identity() : Eigen::Isometry3d(src.T_odom_base.inverse() * previous_->T_odom_base);
       const Eigen::Isometry3d no_motion = is_previous ? Eigen::Isometry3d::Identity() : camera_motion(T_src_prev);
-      const Eigen::Isometry3d prior = have_prediction ? camera_motion(T_src_prev * D_pred) : no_motion;
+      // The lost frames hold the source's pose, so the prediction spans the whole gap.
+      const Eigen::Isometry3d D_src = is_recovery ? exp_twist(kalman_.velocity(), t - src.t) : D_pred;
+      const Eigen::Isometry3d prior = have_prediction ? camera_motion(T_src_prev * D_src) : no_motion;
       Attempt a;
       const size_t num_corr = track_with_retry(*frame, src, prior, no_motion, radius, &a.pairs, &a.est, &r);
-      const int needed = is_previous ? options_.min_inliers : reference_min_inliers();
+      const int needed = is_previous || is_recovery ? options_.min_inliers : reference_min_inliers();
       const double span = t - src.t;
       if (!a.est.success || a.est.num_inliers < needed) {
         a.reason = "too few inliers (" + std::to_string(a.est.num_inliers) + " of " + std::to_string(num_corr) +
@@ -392,9 +402,18 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
       }
       return a;
     };
-    Attempt from_previous = attempt(*previous_);
     Attempt chosen;
-    if (reference_ && reference_ != previous_) {
+    if (recovery_source) {
+      Attempt recovered = attempt(*recovery_source);
+      if (recovered.ok) {
+        chosen = std::move(recovered);
+        source = recovery_source;
+        r.recovered = true;
+      }
+    }
+    // After a failed recovery the lost frame is the only source left (the thesis' reset).
+    Attempt from_previous = source ? Attempt{} : attempt(*previous_);
+    if (!source && reference_ && reference_ != previous_) {
       Attempt from_reference = attempt(*reference_);
       if (from_reference.ok && from_previous.ok) {
         // The frame-to-frame measurement guards the reference one: across a wide baseline the
@@ -451,15 +470,23 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
     r.T_prev_cur = D;
     r.against_reference = !from_previous;
     r.reference_age = int(frame->index - source->index);
+    // A recovered motion spans the lost frames, whose poses were held: the filter sees the
+    // velocity over the whole gap.
+    const Eigen::Isometry3d D_filter = r.recovered ? T_src_cur : D;
+    const double dt_filter = r.recovered ? t - source->t : dt;
     Vector6d z;
-    z.head<3>() = D.translation() / dt;
-    z.tail<3>() = rotation_vector(D.linear()) / dt;
-    const Vector6d var = r.delta_covariance.diagonal() / (dt * dt);
+    z.head<3>() = D_filter.translation() / dt_filter;
+    z.tail<3>() = rotation_vector(D_filter.linear()) / dt_filter;
+    const Vector6d var = r.delta_covariance.diagonal() / (dt_filter * dt_filter);
     kalman_.update(z, var.cwiseMax(1e-8));
     for (size_t k = 0; k < pairs.size(); ++k)
       if (est.inliers[k]) frame->track_ids[pairs[k].second] = source->track_ids[pairs[k].first];
-    r.status = lost_ ? TrackingStatus::kReset : TrackingStatus::kOk;
-    if (lost_) r.status_reason = "tracking re-established; pose continues from the last good pose";
+    r.status = lost_ && !r.recovered ? TrackingStatus::kReset : TrackingStatus::kOk;
+    if (r.recovered)
+      r.status_reason = "recovered: measured against the last tracked frame, " + std::to_string(r.reference_age) +
+                        " frames back";
+    else if (lost_)
+      r.status_reason = "tracking re-established; pose continues from the last good pose";
     lost_ = false;
     consecutive_lost_ = 0;
   } else if (!first) {
@@ -507,7 +534,8 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
                     Eigen::AngleAxisd(T_ref_cur.linear()).angle() > options_.reference_max_rotation_rad;
   }
   // A lost frame becomes the reference too (thesis: tracking restarts from the frame after the
-  // loss, the pose continues from the last good one).
+  // loss, the pose continues from the last good one); the frame after it is first matched
+  // against last_tracked_ (recovery), which keeps the motion over the loss.
   if (new_reference) {
     reference_ = frame;
     reference_first_inliers_ = -1;
@@ -520,6 +548,7 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
   r.twist_covariance = Matrix6d::Zero();
   r.twist_covariance.diagonal() = kalman_.velocity_variance();
 
+  if (motion_ok || first) last_tracked_ = frame;
   previous_ = std::move(frame);
   last_t_ = t;
   have_time_ = true;

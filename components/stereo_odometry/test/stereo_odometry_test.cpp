@@ -6,6 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <filesystem>
 
 #include "kestrel/common/error.h"
@@ -103,37 +104,72 @@ TEST(StereoOdometry, RecoversKnownMotionOnRenderedSequence) {
   EXPECT_GT(r.delta_covariance.diagonal().minCoeff(), 0);
 }
 
-TEST(StereoOdometry, TrackingLossResetsAndContinuesFromLastGoodPose) {
+namespace {
+/// Runs the plane sequence with blank frames (camera covered: nothing to track) at `blank`.
+struct LossRun {
+  std::vector<so::OdometryResult> results;
+  std::vector<Eigen::Vector3d> pos;
+};
+LossRun run_with_blank_frames(const PlaneWorld& world, int frames, const std::vector<int>& blank,
+                              so::StereoOdometryOptions options = {}) {
+  so::StereoOdometry vo(world.calib, options);
+  const cv::Mat covered(480, 640, CV_8UC1, cv::Scalar(128));
+  LossRun run;
+  for (int k = 0; k < frames; ++k) {
+    const bool is_blank = std::find(blank.begin(), blank.end(), k) != blank.end();
+    const auto [l, rr] = world.pair(kStep * k);
+    const so::OdometryResult r = is_blank ? vo.process(0.05 * k, covered, covered) : vo.process(0.05 * k, l, rr);
+    if (r.status != so::TrackingStatus::kOk || r.recovered)
+      std::printf("frame %d: %s (%s)\n", k, so::to_string(r.status), r.status_reason.c_str());
+    run.results.push_back(r);
+    run.pos.push_back(r.T_odom_base.translation());
+  }
+  return run;
+}
+const Eigen::Vector3d kStepBase(kStep.z(), -kStep.x(), -kStep.y());  // optical -> base_link
+}  // namespace
+
+TEST(StereoOdometry, TrackingLossRecoversAgainstTheLastTrackedFrame) {
   PlaneWorld world;
   if (world.texture.empty()) GTEST_SKIP() << "opencv-aloe missing";
-  so::StereoOdometry vo(world.calib);
-  Eigen::Isometry3d last_good;
-  std::vector<so::TrackingStatus> status;
-  std::vector<Eigen::Vector3d> pos;
-  const cv::Mat blank(480, 640, CV_8UC1, cv::Scalar(128));
-  for (int k = 0; k < 16; ++k) {
-    so::OdometryResult r;
-    if (k == 8) {
-      r = vo.process(0.05 * k, blank, blank);  // camera covered: nothing to track
-    } else {
-      const auto [l, rr] = world.pair(kStep * k);
-      r = vo.process(0.05 * k, l, rr);
+  const LossRun run = run_with_blank_frames(world, 16, {8});
+  for (int k = 0; k < 16; ++k)
+    if (k != 8) {
+      EXPECT_EQ(run.results[k].status, so::TrackingStatus::kOk) << k;
     }
-    status.push_back(r.status);
-    pos.push_back(r.T_odom_base.translation());
-    if (r.status != so::TrackingStatus::kOk) std::printf("frame %d: %s (%s)\n", k, so::to_string(r.status), r.status_reason.c_str());
+  EXPECT_EQ(run.results[8].status, so::TrackingStatus::kLost);
+  EXPECT_TRUE(run.pos[8].isApprox(run.pos[7])) << "a lost frame holds the last good pose";
+  EXPECT_TRUE(run.results[9].recovered) << run.results[9].status_reason;
+  EXPECT_EQ(run.results[9].reference_age, 2) << "measured against frame 7, across the lost one";
+  EXPECT_FALSE(run.results[10].recovered);
+  // The motion over the loss is kept: frame 9 is two steps on from 7, not one.
+  EXPECT_LT(((run.pos[9] - run.pos[7]) - 2 * kStepBase).norm(), 0.02);
+  EXPECT_LT(((run.pos[15] - run.pos[0]) - 15 * kStepBase).norm(), 0.04);
+}
+
+TEST(StereoOdometry, TrackingLossLongerThanTheRecoveryGapResetsFromTheLastGoodPose) {
+  PlaneWorld world;
+  if (world.texture.empty()) GTEST_SKIP() << "opencv-aloe missing";
+  // recovery off: the thesis' reset. Frame 9 can only be matched against the blank frame.
+  so::StereoOdometryOptions reset_only;
+  reset_only.recovery_max_gap_s = 0;
+  for (const auto& [options, blank] : {std::pair{reset_only, std::vector<int>{8}},
+                                      // 0.6 s since frame 7 > recovery_max_gap_s (0.5 s)
+                                      std::pair{so::StereoOdometryOptions{}, std::vector<int>{8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18}}}) {
+    const LossRun run = run_with_blank_frames(world, 26, blank, options);
+    const int last_blank = blank.back();
+    for (int k = 0; k < 8; ++k) EXPECT_EQ(run.results[k].status, so::TrackingStatus::kOk) << k;
+    for (int k = 8; k <= last_blank + 1; ++k) {
+      EXPECT_EQ(run.results[k].status, so::TrackingStatus::kLost) << k << " (a blank frame is no reference)";
+      EXPECT_TRUE(run.pos[k].isApprox(run.pos[7])) << k << ": lost frames hold the last good pose";
+    }
+    EXPECT_EQ(run.results[last_blank + 2].status, so::TrackingStatus::kReset);
+    EXPECT_FALSE(run.results[last_blank + 2].recovered);
+    for (int k = last_blank + 3; k < 26; ++k) EXPECT_EQ(run.results[k].status, so::TrackingStatus::kOk) << k;
+    // After the reset the motion is tracked again; the gap 7 -> last_blank + 1 is not.
+    EXPECT_LT(((run.pos[last_blank + 2] - run.pos[7]) - kStepBase).norm(), 0.02);
+    EXPECT_LT(((run.pos[25] - run.pos[last_blank + 2]) - (23 - last_blank) * kStepBase).norm(), 0.04);
   }
-  for (int k = 0; k < 8; ++k) EXPECT_EQ(status[k], so::TrackingStatus::kOk) << k;
-  EXPECT_EQ(status[8], so::TrackingStatus::kLost);
-  EXPECT_EQ(status[9], so::TrackingStatus::kLost) << "the blank frame is no reference";
-  EXPECT_EQ(status[10], so::TrackingStatus::kReset);
-  for (int k = 11; k < 16; ++k) EXPECT_EQ(status[k], so::TrackingStatus::kOk) << k;
-  EXPECT_TRUE(pos[8].isApprox(pos[7])) << "lost frames hold the last good pose";
-  EXPECT_TRUE(pos[9].isApprox(pos[7]));
-  // After the reset the motion 10 -> 15 is tracked again (the 7 -> 9 gap is not).
-  const Eigen::Vector3d step_base(kStep.z(), -kStep.x(), -kStep.y());
-  EXPECT_LT(((pos[10] - pos[7]) - step_base).norm(), 0.02);
-  EXPECT_LT(((pos[15] - pos[10]) - 5 * step_base).norm(), 0.03);
 }
 
 TEST(StereoOdometry, BadInputThrowsInputError) {

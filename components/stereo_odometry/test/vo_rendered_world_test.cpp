@@ -58,6 +58,58 @@ TEST(VoRenderedWorld, YawRateReversalsLikeTheMissionVehicleKeepTracking) {
   EXPECT_LT(position_error, 0.05);
 }
 
+// A real-time loop_course flight lost one frame at the onset of a 1 rad/s turn (the frame came
+// 0.15 s after the one before). The thesis' reset holds the pose over the loss, so the turn made
+// meanwhile was never measured: the heading stayed 8.9 deg off and the vehicle missed its next
+// via point by 2.4 m. Here: 20 Hz, a turn at 1 rad/s while flying at 1 m/s, and one covered
+// frame a quarter of the way in. Returns the yaw error (deg) at the end.
+double yaw_error_after_a_covered_frame(const so::StereoOdometryOptions& options, int* lost, int* recovered) {
+  const sim::World world = sim::World::load(sim::resolve_world_path("four_trees"));
+  const kestrel::StereoCalibration calib = sim::default_sim_calibration(640, 480);
+  sim::RenderOptions ro;
+  ro.threads = 1;
+  sim::StereoRenderer renderer(world, calib, ro);
+  so::StereoOdometry vo(calib, options);
+  const double dt = 0.05, rate = 1.0;
+  Eigen::Vector3d p = world.start();
+  double yaw = world.start_yaw();
+  const Eigen::Isometry3d T_start = sim::pose_from_xyz_ypr(p, yaw);
+  Eigen::Isometry3d T_true = T_start, T_est = Eigen::Isometry3d::Identity();
+  *lost = *recovered = 0;
+  for (int k = 0; k <= 24; ++k) {
+    T_true = sim::pose_from_xyz_ypr(p, yaw);
+    sim::StereoFrame f = renderer.render(T_true, k * dt);
+    if (k == 6) {  // lens covered for one frame
+      f.left.setTo(cv::Scalar::all(128));
+      f.right.setTo(cv::Scalar::all(128));
+    }
+    const so::OdometryResult r = vo.process(k * dt, f.left, f.right);
+    *lost += r.status == so::TrackingStatus::kLost;
+    *recovered += r.recovered;
+    T_est = r.T_odom_base;
+    if (k >= 5) yaw += rate * dt;
+    p += 1.0 * dt * Eigen::Vector3d(std::cos(yaw), std::sin(yaw), 0.0);
+  }
+  const Eigen::Isometry3d T_rel = T_start.inverse() * T_true;
+  return std::abs(std::remainder(yaw_of(T_est) - yaw_of(T_rel), 2 * M_PI)) * 180 / M_PI;
+}
+
+TEST(VoRenderedWorld, AFrameLostInATurnKeepsTheHeading) {
+  so::StereoOdometryOptions reset_only;
+  reset_only.recovery_max_gap_s = 0;
+  int lost = 0, recovered = 0;
+  const double reset_deg = yaw_error_after_a_covered_frame(reset_only, &lost, &recovered);
+  std::printf("reset only: lost %d, yaw error %.3f deg\n", lost, reset_deg);
+  EXPECT_EQ(recovered, 0);
+  // 2 frames lost, the turn between the last good frame and the second of them not measured.
+  EXPECT_GT(reset_deg, 4.0);
+  const double recovery_deg = yaw_error_after_a_covered_frame(so::StereoOdometryOptions{}, &lost, &recovered);
+  std::printf("recovery: lost %d, recovered %d, yaw error %.3f deg\n", lost, recovered, recovery_deg);
+  EXPECT_EQ(lost, 1);
+  EXPECT_EQ(recovered, 1);
+  EXPECT_LT(recovery_deg, 1.0);
+}
+
 // The real-time mission renders at 320x240 (fx = 210). With the detector threshold and the pixel
 // windows tuned at 640x480, the VO found ~180 instead of 800 features per image there and drifted
 // 5x more on experiment1 (1.4 % vs 0.28 % over 5 m segments; the lockstep mission failed with

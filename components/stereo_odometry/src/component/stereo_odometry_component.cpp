@@ -64,6 +64,7 @@ class StereoOdometryComponent : public rt::Component {
     o.features.max_features = static_cast<int>(p.get_int("max_features", o.features.max_features, 10, 100000));
     o.min_inliers = static_cast<int>(p.get_int("min_inliers", o.min_inliers, 3, 10000));
     o.max_speed_mps = p.get_double("max_speed_mps", o.max_speed_mps, 0.01, 1000.0);
+    o.recovery_max_gap_s = p.get_double("recovery_max_gap_s", o.recovery_max_gap_s, 0.0, 10.0);
     o.min_depth_m = p.get_double("min_depth_m", o.min_depth_m, 0.01, 1000.0);
     o.max_depth_m = p.get_double("max_depth_m", o.max_depth_m, 0.02, 10000.0);
     if (o.max_depth_m <= o.min_depth_m) p.fail("max_depth_m", "must be larger than min_depth_m");

@@ -89,6 +89,12 @@ struct StereoOdometryOptions {
   MotionEstimatorOptions estimator;
   KalmanOptions kalman;
   int min_inliers = 15;                  ///< fewer -> status lost
+  /// Recovery after a loss: the first frames after lost ones are matched against the last frame
+  /// that tracked (besides the lost frame), as long as it is at most this old (s). The motion
+  /// over the loss is then measured instead of dropped: the thesis' reset holds the pose across
+  /// the lost frames, and a loss at the onset of a 1 rad/s turn left the heading 8.9 deg off for
+  /// the rest of a real-time loop_course flight. 0 = off (reset only, as in the thesis).
+  double recovery_max_gap_s = 0.5;
   double max_speed_mps = 15;             ///< a larger implied speed is treated as a failure
   // Keyframes: a new keyframe when any threshold is exceeded since the last one.
   double keyframe_translation_m = 0.25;
@@ -136,6 +142,9 @@ struct OdometryResult {
   /// The prior-guided matching failed and the frame was matched again from zero motion with
   /// a doubled window (abrupt motion change); the result is from that second attempt.
   bool retried = false;
+  /// The frame(s) before this one were lost and this motion was measured against the last frame
+  /// that tracked (recovery_max_gap_s): the pose continues without a gap (status kOk).
+  bool recovered = false;
   /// The motion was measured against the reference frame (reference_tracking); false: against
   /// the previous frame (the first frame after a reference switch, a fallback, frame-to-frame).
   bool against_reference = false;
@@ -215,6 +224,7 @@ class StereoOdometry {
   ConstantAccelerationKalman kalman_;
   std::shared_ptr<const Frame> previous_;
   std::shared_ptr<const Frame> reference_;  // == previous_ right after a switch
+  std::shared_ptr<const Frame> last_tracked_;  // newest frame whose motion was measured (or the first)
   int reference_first_inliers_ = -1;         // inliers of the first frame matched against reference_
   Keyframe keyframe_;
   Eigen::Isometry3d T_odom_base_;
