@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <cstdio>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -180,6 +181,12 @@ double process_cpu_s(const rusage& u) {
          1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
 }
 
+std::string format_m(double metres) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.2f", metres);
+  return buf;
+}
+
 double percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
@@ -241,6 +248,7 @@ MissionSpec MissionSpec::load(const std::string& path) {
   s.planning_resolution_m = pl.get_double("resolution_m", s.planning_resolution_m, s.map_resolution_m, 2.0);
   pl.reject_unknown();
   s.max_time_s = p.get_double("max_time_s", s.max_time_s, 1, 36000);
+  s.no_progress_timeout_s = p.get_double("no_progress_timeout_s", s.no_progress_timeout_s, 0, 36000);
   s.pose_source = p.get_choice("pose_source", s.pose_source, {"odometry", "ground_truth"});
   const Parameters sl = p.child("slam");
   s.slam.enabled = sl.get_bool("enabled", s.slam.enabled);
@@ -260,6 +268,7 @@ MissionSpec MissionSpec::load(const std::string& path) {
   s.pass.reach_goal = pass.get_bool("reach_goal", s.pass.reach_goal);
   s.pass.max_collisions = static_cast<int>(pass.get_int("max_collisions", s.pass.max_collisions, 0, 100000));
   s.pass.min_clearance_m = pass.get_double("min_clearance_m", s.pass.min_clearance_m, 0, 100);
+  s.pass.max_via_skipped = static_cast<int>(pass.get_int("max_via_skipped", s.pass.max_via_skipped, 0, 100000));
   pass.reject_unknown();
   p.reject_unknown();
   return s;
@@ -296,6 +305,19 @@ nlohmann::json MissionResult::to_json(const MissionSpec& spec) const {
   j["ate_rmse_m"] = ate_rmse_m;
   j["flight_time_s"] = flight_time_s;
   j["replans"] = replans;
+  nlohmann::json targets_json = nlohmann::json::array();
+  int via_skipped = 0;
+  for (size_t i = 0; i < targets.size(); ++i) {
+    const TargetOutcome& o = targets[i];
+    via_skipped += o.state == TargetOutcome::State::kSkipped;
+    targets_json.push_back({{"kind", i + 1 == targets.size() ? "goal" : "via"},
+                            {"point", {o.point.x(), o.point.y(), o.point.z()}},
+                            {"state", to_string(o.state)},
+                            {"t_s", o.t_s},
+                            {"estimate_distance_m", o.estimate_distance_m}});
+  }
+  j["targets"] = targets_json;
+  j["via_skipped"] = via_skipped;
   j["tracking_lost_frames"] = tracking_lost;
   j["frames"] = steps.size();
   j["latency_ms"] = stat(latency);
@@ -838,6 +860,17 @@ std::vector<Eigen::Vector3d> path_from(const Eigen::Vector3d& position, const st
 
 double yaw_of(const Eigen::Isometry3d& T) { return std::atan2(T.linear()(1, 0), T.linear()(0, 0)); }
 
+// Scoring, not control: the mission succeeds when the true position reaches the goal while the
+// vehicle flies its last leg.
+bool goal_reached_in_truth(const MissionSpec& spec, const GoalSequence& sequence, const Eigen::Vector3d& p_true) {
+  return sequence.on_goal_leg() && !sequence.stalled() && (p_true - spec.goal).norm() < spec.goal_tolerance_m;
+}
+
+void record_targets(const GoalSequence& sequence, MissionResult* result) {
+  result->targets = sequence.outcomes();
+  result->stall_reason = sequence.describe_problem();
+}
+
 void run_lockstep(const MissionSpec& spec, const RunOptions& options, sim::StereoRenderer& renderer, Pipeline& pipeline, const std::vector<Eigen::Vector3d>& goals,
                   Scorer& scorer, MissionResult& result) {
   Vehicle vehicle(spec.start, spec.start_yaw, spec.limits, spec.wind_mps);
@@ -845,7 +878,7 @@ void run_lockstep(const MissionSpec& spec, const RunOptions& options, sim::Stere
   const double dt = 1.0 / spec.camera_rate_hz;
   const int max_steps = static_cast<int>(spec.max_time_s / dt);
   Progress progress("mission " + spec.name, static_cast<size_t>(max_steps), options.quiet);
-  size_t goal_index = 0;
+  GoalSequence sequence = make_goal_sequence(spec);
   for (int k = 0; k < max_steps; ++k) {
     const double t = k * dt;
     const Eigen::Isometry3d T_map_base_true = vehicle.pose();
@@ -856,7 +889,8 @@ void run_lockstep(const MissionSpec& spec, const RunOptions& options, sim::Stere
     Perception p = pipeline.perceive(t, t0, frame, T_map_base_true);
     p.times.render_ms = render_ms;
     const Eigen::Vector3d p_est = p.T_map_base.translation();
-    const auto plan = pipeline.map_and_plan(p, p_est, goal_index, &p.times);
+    if (sequence.update(t, p_est) == GoalSequence::Event::kGoalStalled) break;
+    const auto plan = pipeline.map_and_plan(p, p_est, sequence.index(), &p.times);
     if (plan.replanned) ++result.replans;
     if (plan.flyable) {
       follower.set_path(path_from(p_est, plan.path));
@@ -871,19 +905,18 @@ void run_lockstep(const MissionSpec& spec, const RunOptions& options, sim::Stere
     result.steps.push_back(p.times);
     scorer.frame(p, &result);
     scorer.vehicle_at(T_map_base_true.translation(), t, &result);
-    if ((T_map_base_true.translation() - goals[goal_index]).norm() < spec.goal_tolerance_m) {
-      if (goal_index + 1 == goals.size()) {
-        result.reached_goal = true;
-        result.flight_time_s = t;
-        break;
-      }
-      ++goal_index;
+    if (goal_reached_in_truth(spec, sequence, T_map_base_true.translation())) {
+      sequence.goal_reached(t, p_est);
+      result.reached_goal = true;
+      result.flight_time_s = t;
+      break;
     }
     vehicle.step(cmd, dt);
     result.flight_time_s = t + dt;
     progress.update(static_cast<size_t>(k + 1));
   }
   progress.finish();
+  record_targets(sequence, &result);
 }
 
 // Real time: this thread is the world (vehicle dynamics on the wall clock, the camera at its
@@ -923,7 +956,7 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
   PathFollower follower(spec.follower);
   VehicleCommand command;
   double command_t = -1e9;  // image stamp of the estimate behind `command`
-  size_t goal_index = 0;
+  GoalSequence sequence = make_goal_sequence(spec);
   Eigen::Vector3d latest_estimate = spec.start;
 
   auto fail = [&](std::exception_ptr e) {
@@ -962,6 +995,7 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
         if (p.dense) rt.depth.add(p.times.depth_done_ms);
         rt.odometry.add(p.times.odometry_done_ms);
         latest_estimate = p.T_map_base.translation();
+        if (sequence.update(p.t, latest_estimate) == GoalSequence::Event::kViaReached) cv.notify_all();
         command = follower.command(latest_estimate, yaw_of(p.T_map_base));
         command_t = p.t;
         p.times.control_ms = ms_since(tc);
@@ -999,7 +1033,7 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
           if (stop) return;
           batch.swap(map_queue);
           start = latest_estimate;
-          goal = goal_index;
+          goal = sequence.index();
         }
         Pipeline::MapUpdate update;
         std::vector<StageTimes> times;
@@ -1054,10 +1088,11 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
       result.flight_time_s = t;
       {
         std::lock_guard<std::mutex> lock(m);
-        if ((T_true.translation() - goals[goal_index]).norm() < spec.goal_tolerance_m) {
-          if (goal_index + 1 == goals.size()) result.reached_goal = done = true;
-          else ++goal_index;
+        if (goal_reached_in_truth(spec, sequence, T_true.translation())) {
+          sequence.goal_reached(t, latest_estimate);
+          result.reached_goal = done = true;
         }
+        if (sequence.stalled()) done = true;
       }
       if (done || t > spec.max_time_s) break;
       if (t >= next_frame_t) {
@@ -1099,6 +1134,7 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
   // joins: a frame in flight in the front stage is handed over before it stops).
   if (camera_slot) ++rt.camera_dropped;
   rt.map_dropped += static_cast<int>(map_queue.size());
+  record_targets(sequence, &result);
   progress.finish();
   if (failure) std::rethrow_exception(failure);
   pipeline.finish_slam();
@@ -1170,10 +1206,8 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
   pipeline.reintegrate_final_graph();
   scorer.finish(pipeline.slam(), pipeline.optimizations(), pipeline.map_rebuilds(), &result);
 
-  if (spec.pass.reach_goal && !result.reached_goal) result.failure = "goal not reached within max_time_s";
-  else if (result.collisions > spec.pass.max_collisions) result.failure = "collisions";
-  else if (result.min_clearance_m < spec.pass.min_clearance_m)
-    result.failure = "minimum clearance below " + std::to_string(spec.pass.min_clearance_m) + " m";
+  result.failure =
+      judge(spec, result, result.true_positions.empty() ? spec.start : result.true_positions.back());
   result.passed = result.failure.empty();
 
   rusage usage{};
@@ -1184,6 +1218,31 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
   result.wall_time_s = std::chrono::duration<double>(Clock::now() - wall0).count();
   if (!options.out_dir.empty()) write_outputs(spec, result, pipeline.mapper(), options.out_dir);
   return result;
+}
+
+GoalSequence make_goal_sequence(const MissionSpec& spec) {
+  std::vector<Eigen::Vector3d> targets = spec.via;
+  targets.push_back(spec.goal);
+  GoalSequenceOptions o;
+  o.tolerance_m = spec.goal_tolerance_m;
+  o.no_progress_timeout_s = spec.no_progress_timeout_s;
+  return GoalSequence(targets, o);
+}
+
+std::string judge(const MissionSpec& spec, const MissionResult& r, const Eigen::Vector3d& final_true_position) {
+  int via_skipped = 0;
+  for (const auto& o : r.targets) via_skipped += o.state == TargetOutcome::State::kSkipped;
+  const bool stalled = !r.targets.empty() && r.targets.back().state == TargetOutcome::State::kStalled;
+  if (spec.pass.reach_goal && !r.reached_goal) {
+    if (stalled)
+      return r.stall_reason + ", true position " + format_m((final_true_position - spec.goal).norm()) + " m from it";
+    return "goal not reached within max_time_s" + (r.stall_reason.empty() ? std::string() : "; " + r.stall_reason);
+  }
+  if (via_skipped > spec.pass.max_via_skipped) return r.stall_reason;
+  if (r.collisions > spec.pass.max_collisions) return "collisions";
+  if (r.min_clearance_m < spec.pass.min_clearance_m)
+    return "minimum clearance below " + std::to_string(spec.pass.min_clearance_m) + " m";
+  return "";
 }
 
 double optimal_path_length(const sim::World& world, const MissionSpec& spec) {

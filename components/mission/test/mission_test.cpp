@@ -33,6 +33,33 @@ TEST(Mission, ShortIronTankMissionReachesTheGoalCollisionFree) {
   EXPECT_TRUE(std::filesystem::exists(options.out_dir + "/map.png"));
 }
 
+// A via point inside the iron tank cannot be reached: the planner flies to the nearest free
+// cell, the estimate stops closing in, and the no-progress rule skips it instead of hovering until
+// max_time_s. The vehicle then flies on to the goal, and the report says what happened.
+TEST(Mission, AnUnreachableViaPointIsSkippedAndReported) {
+  MissionSpec spec = MissionSpec::load("config/missions/ci_iron_tank.yaml");
+  spec.via = {Eigen::Vector3d(5.0, 1.5, 0.8)};  // inside the tank's base
+  spec.no_progress_timeout_s = 6.0;
+  spec.max_time_s = 90.0;
+  spec.pass.max_via_skipped = 1;
+  RunOptions options;
+  options.quiet = true;
+  const MissionResult r = run_mission(spec, options);
+  const nlohmann::json j = r.to_json(spec);
+  ASSERT_EQ(r.targets.size(), 2u) << j.dump(2);
+  EXPECT_EQ(r.targets[0].state, TargetOutcome::State::kSkipped) << j["targets"].dump();
+  EXPECT_GT(r.targets[0].estimate_distance_m, spec.goal_tolerance_m);
+  EXPECT_EQ(r.targets[1].state, TargetOutcome::State::kReached) << j["targets"].dump();
+  EXPECT_TRUE(r.reached_goal);
+  EXPECT_EQ(j["via_skipped"], 1);
+  EXPECT_EQ(j["targets"][0]["state"], "skipped");
+  EXPECT_NE(r.stall_reason.find("via point 1"), std::string::npos) << r.stall_reason;
+  EXPECT_TRUE(r.passed) << r.failure;  // one skip allowed here
+  // With the default criterion (no skip allowed) the same flight fails, naming the via point.
+  spec.pass.max_via_skipped = 0;
+  EXPECT_EQ(judge(spec, r, r.true_positions.back()), r.stall_reason);
+}
+
 // Real time: a few wall-clock seconds; checks the frame accounting, not the speed (that depends
 // on the machine's load).
 TEST(Mission, RealtimeRunAccountsForEveryFrame) {

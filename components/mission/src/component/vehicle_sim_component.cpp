@@ -89,8 +89,7 @@ class VehicleSimComponent : public rt::Component {
     dt_ = 1.0 / spec_.camera_rate_hz;
     vehicle_.emplace(spec_.start, spec_.start_yaw, spec_.limits, spec_.wind_mps);
     follower_ = PathFollower(spec_.follower);
-    goals_ = spec_.via;
-    goals_.push_back(spec_.goal);
+    sequence_.emplace(make_goal_sequence(spec_));
     T_map_est_ = vehicle_->pose();  // odom is aligned with map at take-off
     // The reference plan on the exact world takes seconds: off the strand, or the heartbeat stops.
     reference_length_ =
@@ -122,7 +121,7 @@ class VehicleSimComponent : public rt::Component {
     node.create_timer(realtime_ ? 1.0 / control_rate_hz_ : 0.02, [this] { guarded("timer", [&] { on_timer(); }); });
     node.set_status("waiting for the pipeline");
     KLOG_INFO(node.name(), "mission " << spec_.name << " (" << (realtime_ ? "realtime" : "lockstep") << "), "
-                                      << goals_.size() << " goal(s), flying on " << pose_topic);
+                                      << sequence_->outcomes().size() << " goal(s), flying on " << pose_topic);
   }
 
   void shutdown() override {
@@ -163,11 +162,11 @@ class VehicleSimComponent : public rt::Component {
   void publish_goal() {
     auto g = rt::make_message<PoseMsg>();
     rt::fill_header(g->header, 0, "map");
-    rt::fill_pose(g->pose, Eigen::Isometry3d(Eigen::Translation3d(goals_[goal_index_])));
+    rt::fill_pose(g->pose, Eigen::Isometry3d(Eigen::Translation3d(sequence_->target())));
     goal_pub_->publish(g);
     goal_sent_ = true;
-    KLOG_INFO(node_->name(), "goal " << goal_index_ + 1 << "/" << goals_.size() << ": "
-                                     << goals_[goal_index_].transpose());
+    KLOG_INFO(node_->name(), "goal " << sequence_->index() + 1 << "/" << sequence_->outcomes().size() << ": "
+                                     << sequence_->target().transpose());
   }
 
   void publish_pose(int64_t stamp_ns) {
@@ -393,14 +392,20 @@ class VehicleSimComponent : public rt::Component {
     if (colliding && !in_collision_) ++collisions_;
     in_collision_ = colliding;
     flight_time_ = t;
-    if ((p - goals_[goal_index_]).norm() < spec_.goal_tolerance_m) {
-      if (goal_index_ + 1 == goals_.size()) {
-        reached_ = true;
-        finish("");
-        return;
-      }
-      ++goal_index_;
-      publish_goal();
+    // The vehicle moves on to the next target on its own estimate; the goal counts as reached
+    // only on the true position (GoalSequence).
+    const Eigen::Vector3d estimate = T_map_est_.translation();
+    switch (sequence_->update(t, estimate)) {
+      case GoalSequence::Event::kViaReached:
+      case GoalSequence::Event::kViaSkipped: publish_goal(); break;
+      case GoalSequence::Event::kGoalStalled: finish(""); return;
+      case GoalSequence::Event::kNone: break;
+    }
+    if (sequence_->on_goal_leg() && (p - spec_.goal).norm() < spec_.goal_tolerance_m) {
+      sequence_->goal_reached(t, estimate);
+      reached_ = true;
+      finish("");
+      return;
     }
     if (t > spec_.max_time_s) finish("goal not reached within max_time_s");
   }
@@ -418,13 +423,9 @@ class VehicleSimComponent : public rt::Component {
     r.flight_time_s = flight_time_;
     r.replans = replans_;
     r.last_path = last_path_;
-    r.failure = failure;
-    if (r.failure.empty()) {
-      if (spec_.pass.reach_goal && !r.reached_goal) r.failure = "goal not reached";
-      else if (r.collisions > spec_.pass.max_collisions) r.failure = "collisions";
-      else if (r.min_clearance_m < spec_.pass.min_clearance_m)
-        r.failure = "minimum clearance below " + std::to_string(spec_.pass.min_clearance_m) + " m";
-    }
+    r.targets = sequence_->outcomes();
+    r.stall_reason = sequence_->describe_problem();
+    r.failure = failure.empty() ? judge(spec_, r, vehicle_->position()) : failure;
     r.passed = r.failure.empty();
     r.optimal_length_m = reference_length_.get();
     rusage usage{};
@@ -468,8 +469,7 @@ class VehicleSimComponent : public rt::Component {
 
   std::optional<Vehicle> vehicle_;
   PathFollower follower_;
-  std::vector<Eigen::Vector3d> goals_;
-  size_t goal_index_ = 0;
+  std::optional<GoalSequence> sequence_;  // via points, then the goal
   bool goal_sent_ = false, planner_waiting_for_odometry_ = false, started_ = false, finished_ = false;
   std::optional<double> ready_since_;
   std::set<std::string> seen_components_;

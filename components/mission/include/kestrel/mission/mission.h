@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "kestrel/mission/goal_sequence.h"
 #include "kestrel/mission/path_follower.h"
 #include "kestrel/mission/vehicle.h"
 
@@ -29,6 +30,7 @@ struct PassCriteria {
   bool reach_goal = true;
   int max_collisions = 0;
   double min_clearance_m = 1.0;  ///< thesis: 1-1.5 m
+  int max_via_skipped = 0;       ///< via points the no-progress rule may skip (GoalSequence)
 };
 
 /// Graph SLAM in the loop (components/graph_slam): VO keyframes become pose-graph nodes, loop
@@ -76,6 +78,9 @@ struct MissionSpec {
   int image_width = 640;
   int image_height = 480;
   double max_time_s = 120.0;        ///< simulated time budget
+  /// GoalSequence's no-progress rule (s; 0 = off): a via point the estimate has not come
+  /// 0.5 m closer to for this long is skipped, and on the goal leg the mission ends as stalled.
+  double no_progress_timeout_s = 30.0;
   double safety_radius_m = 1.4;     ///< planner clearance
   double map_resolution_m = 0.1;
   double planning_resolution_m = 0.2;
@@ -168,6 +173,10 @@ struct MissionResult {
   std::vector<Eigen::Quaterniond> true_orientations, estimated_orientations;  ///< R_map_base per frame
   std::vector<double> times;
   std::vector<Eigen::Vector3d> last_path;
+  /// Per via point and the goal (last): reached / skipped / stalled, decided on the estimate
+  /// (GoalSequence); the goal is reached on the true position.
+  std::vector<TargetOutcome> targets;
+  std::string stall_reason;        ///< GoalSequence::describe_problem() when a target was skipped or stalled
   double wall_time_s = 0;
   double cpu_time_s = 0;
   double peak_rss_mb = 0;
@@ -187,6 +196,13 @@ struct RunOptions {
 
 /// Runs the mission to the goal or the time budget (simulated seconds; wall seconds in real time).
 MissionResult run_mission(const MissionSpec& spec, const RunOptions& options);
+
+/// The mission's executive: spec.via then spec.goal, with the spec's tolerance and no-progress rule.
+GoalSequence make_goal_sequence(const MissionSpec& spec);
+
+/// Why `r` fails the spec's pass criteria ("" = passed), from reached_goal, targets / stall_reason,
+/// collisions and min_clearance_m; `final_true_position` (map, m) goes into a stall's message.
+std::string judge(const MissionSpec& spec, const MissionResult& r, const Eigen::Vector3d& final_true_position);
 
 /// The reference for `path_length_m`: length (m) of the mission planner's path on the exact
 /// ground-truth world (same resolution and safety radius), from spec.start through spec.via to
