@@ -263,6 +263,7 @@ MissionSpec MissionSpec::load(const std::string& path) {
   const Parameters rt = p.child("realtime");
   s.realtime.map_every_n_frames =
       static_cast<int>(rt.get_int("map_every_n_frames", s.realtime.map_every_n_frames, 1, 1000));
+  s.realtime.slam_nice = static_cast<int>(rt.get_int("slam_nice", s.realtime.slam_nice, 0, 19));
   rt.reject_unknown();
   const Parameters pass = p.child("pass");
   s.pass.reach_goal = pass.get_bool("reach_goal", s.pass.reach_goal);
@@ -684,6 +685,8 @@ class Pipeline {
   // Real time: the SLAM thread. Keyframes are never dropped (each is a graph node and a mapper
   // keyframe); on stop the queue is drained so the node ids handed out all exist.
   void slam_loop() {
+    // Linux: this thread only (RealtimeSettings::slam_nice). Failing to lower it is harmless.
+    (void)setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), spec_.realtime.slam_nice);
     for (;;) {
       SlamJob job;
       {

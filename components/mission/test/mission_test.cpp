@@ -104,8 +104,13 @@ TEST(Mission, RealtimeRunAccountsForEveryFrame) {
 TEST(Mission, RealtimeSettingsAreReadAndValidated) {
   const std::string path = ::testing::TempDir() + "/realtime_mission.yaml";
   const std::string world = "world: " + std::filesystem::absolute("config/worlds/iron_tank.yaml").string() + "\n";
-  std::ofstream(path) << world << "realtime: {map_every_n_frames: 5}\n";
+  std::ofstream(path) << world << "realtime: {map_every_n_frames: 5, slam_nice: 12}\n";
   EXPECT_EQ(MissionSpec::load(path).realtime.map_every_n_frames, 5);
+  EXPECT_EQ(MissionSpec::load(path).realtime.slam_nice, 12);
+  std::ofstream(path) << world << "realtime: {slam_nice: 20}\n";
+  EXPECT_THROW(MissionSpec::load(path), InputError);
+  std::ofstream(path) << world << "no_progress_timeout_s: -1\n";
+  EXPECT_THROW(MissionSpec::load(path), InputError);
   std::ofstream(path) << world << "realtime: {map_every_n_frames: 0}\n";
   try {
     MissionSpec::load(path);

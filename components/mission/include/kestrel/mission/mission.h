@@ -58,6 +58,11 @@ struct SlamSettings {
 /// and otherwise every `map_every_n_frames`-th frame.
 struct RealtimeSettings {
   int map_every_n_frames = 4;  ///< 1 = offer every frame to the mapper (it still drops what it cannot keep up with)
+  /// Niceness of the SLAM thread (0-19). SLAM corrects drift over seconds and never drops a
+  /// keyframe (they queue), so it runs below the stages the vehicle waits for: the renderer
+  /// (camera, 0), VO + controller (+2), mapping + planning (+5). At 0 it outranked all but the
+  /// camera, and its word search (~50 ms a keyframe, 4 a second) delayed the path.
+  int slam_nice = 8;
 };
 
 struct MissionSpec {
