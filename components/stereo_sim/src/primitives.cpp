@@ -49,8 +49,9 @@ void intersect_box(const Vector3d& h, const Vector3d& o, const Vector3d& d, doub
       if (std::abs(o[k]) > h[k]) return;
       continue;
     }
-    double ta = (-h[k] - o[k]) / d[k];
-    double tb = (h[k] - o[k]) / d[k];
+    const double inv = 1.0 / d[k];  // one division per axis: the slab test's main cost
+    double ta = (-h[k] - o[k]) * inv;
+    double tb = (h[k] - o[k]) * inv;
     if (ta > tb) std::swap(ta, tb);
     if (ta > t_enter) {
       t_enter = ta;

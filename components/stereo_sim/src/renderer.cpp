@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <thread>
@@ -50,6 +52,22 @@ Eigen::Matrix3d R_body_optical() {
 
 namespace {
 
+/// The next float/double above x (std::nextafter(x, +inf)) without the libm call, which was
+/// 2 % of a frame (once per ray and per primitive test): steps the IEEE-754 bit pattern.
+template <class Real, class Bits>
+Real next_up(Real x) {
+  static_assert(sizeof(Real) == sizeof(Bits), "bit pattern size");
+  if (!(x < std::numeric_limits<Real>::infinity())) return x;  // +inf, NaN
+  if (x == Real(0)) return std::numeric_limits<Real>::denorm_min();
+  Bits b;
+  std::memcpy(&b, &x, sizeof b);
+  b = x > Real(0) ? b + 1 : b - 1;
+  std::memcpy(&x, &b, sizeof b);
+  return x;
+}
+float next_up(float x) { return next_up<float, uint32_t>(x); }
+double next_up(double x) { return next_up<double, uint64_t>(x); }
+
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 struct GeometryData {
@@ -85,7 +103,7 @@ struct TraceContext {
 /// lower global primitive index (the ground counts as last), so BVH order cannot matter.
 bool closer(const Primitive& prim, int index, const Vector3d& o, const Vector3d& d, double t_min, double best_t,
             int best_index, SurfaceHit* hit) {
-  if (!intersect(prim, o, d, t_min, std::nextafter(best_t, INFINITY), hit)) return false;
+  if (!intersect(prim, o, d, t_min, next_up(best_t), hit)) return false;
   return hit->t < best_t || index < best_index;
 }
 
@@ -106,7 +124,7 @@ void intersect_fn(const RTCIntersectFunctionNArguments* args) {
     const int index = data->index_offset + static_cast<int>(args->primID);
     if (!closer(prim, index, o, d, RTCRayN_tnear(ray, args->N, i), trace->hits[id].t, trace->index[id], &h)) continue;
     float tf = static_cast<float>(h.t);
-    if (static_cast<double>(tf) < h.t) tf = std::nextafter(tf, INFINITY);
+    if (static_cast<double>(tf) < h.t) tf = next_up(tf);
     RTCRayN_tfar(ray, args->N, i) = tf;
     RTCHitN_Ng_x(hit, args->N, i) = static_cast<float>(h.normal_map.x());
     RTCHitN_Ng_y(hit, args->N, i) = static_cast<float>(h.normal_map.y());
@@ -257,6 +275,7 @@ StereoFrame StereoRenderer::render(const Eigen::Isometry3d& T_map_camera, double
   // Ray of pixel (u, row): origin and direction rounded to float once, and that exact
   // ray is used by every trace mode (so Embree and the naive baseline agree bit for bit).
   const Vector3d d_du = R_map_opt.col(0) / calib_.fx;
+  const double inv_fx = 1.0 / calib_.fx;
   const auto shade_row = [&](int row, int cam, std::vector<RTCRayHit>& rays, std::vector<SurfaceHit>& hits,
                              std::vector<const Primitive*>& hit_prims, std::vector<int>& hit_index,
                              std::vector<double>& limit) {
@@ -290,7 +309,7 @@ StereoFrame StereoRenderer::render(const Eigen::Isometry3d& T_map_camera, double
       r.ray.tnear = 0.0f;
       // Embree culls in float; the callbacks test the double t against the exact limit.
       r.ray.tfar = static_cast<float>(tl);
-      if (static_cast<double>(r.ray.tfar) < tl) r.ray.tfar = std::nextafter(r.ray.tfar, INFINITY);
+      if (static_cast<double>(r.ray.tfar) < tl) r.ray.tfar = next_up(r.ray.tfar);
       r.ray.mask = 0xffffffffU;
       r.ray.id = static_cast<unsigned>(u);
       r.ray.flags = 0;
@@ -351,10 +370,14 @@ StereoFrame StereoRenderer::render(const Eigen::Isometry3d& T_map_camera, double
         // surface point has the same intensity in the left and the right view.
         const Vector3d from_left = (o + t_hit * d) - origin_left;
         const double dist_left = from_left.norm();
-        const double cos_left = dist_left > 0 ? std::abs(n.dot(from_left)) / dist_left : 1.0;
+        const double along_normal = std::abs(n.dot(from_left));  // dist_left * cos(incidence)
         // Isotropic mip level from the geometric mean of the footprint along and across
         // the slant (1 and 1/cos pixels): sharp grazing ground without heavy aliasing.
-        const double footprint = dist_left / calib_.fx / std::sqrt(std::max(cos_left, 0.05));
+        // dist / sqrt(cos) = sqrt(dist^3 / along_normal), cos clamped at 0.05: one division.
+        const double footprint =
+            inv_fx * (along_normal >= 0.05 * dist_left
+                          ? (dist_left > 0 ? std::sqrt(dist_left * dist_left * dist_left / along_normal) : 0.0)
+                          : dist_left * (1.0 / std::sqrt(0.05)));
         const double albedo = textures[mat].sample(uv.x(), uv.y(), footprint, options_.trilinear);
         intensity = albedo * (light.ambient + light.diffuse * std::max(0.0, n.dot(light.sun_direction)));
         color = materials[mat].color;

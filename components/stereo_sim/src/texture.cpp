@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <stdexcept>
 
 namespace kestrel::sim {
@@ -183,17 +185,31 @@ float Texture::bilinear(int level, double x, double y) const {
   return top + (bottom - top) * ay;
 }
 
+namespace {
+// 2^-l, exact: scaling by it equals dividing by 1 << l, without a division per pixel.
+constexpr double kInversePowerOfTwo[] = {1.0,       1.0 / 2,    1.0 / 4,    1.0 / 8,     1.0 / 16,    1.0 / 32,
+                                         1.0 / 64,  1.0 / 128,  1.0 / 256,  1.0 / 512,   1.0 / 1024,  1.0 / 2048,
+                                         1.0 / 4096, 1.0 / 8192, 1.0 / 16384, 1.0 / 32768};
+static_assert((1 << (sizeof kInversePowerOfTwo / sizeof kInversePowerOfTwo[0] - 1)) >= Texture::kTextureSize,
+              "one entry per mip level");
+}  // namespace
+
 float Texture::sample(double u, double v, double footprint_m, bool trilinear) const {
   if (uniform_) return uniform_value_;
   const double texels = footprint_m * texels_per_m_;
   const double x = u * texels_per_m_, y = v * texels_per_m_;
   if (!(texels > 1.0)) return bilinear(0, x - 0.5, y - 0.5);
   const int max_level = static_cast<int>(levels_.size()) - 1;
-  const double lod = std::min(static_cast<double>(std::log2(static_cast<float>(texels))), static_cast<double>(max_level));
   if (!trilinear) {
-    const int l = static_cast<int>(lod + 0.5);
-    return bilinear(l, x / (1 << l) - 0.5, y / (1 << l) - 0.5);
+    // Nearest level round(log2(texels)) = floor(log2(texels * sqrt 2)): the binary exponent of
+    // texels * sqrt 2 (> 1, a normal double), read from its bits instead of a log2 per pixel.
+    uint64_t bits;
+    const double scaled = texels * M_SQRT2;
+    std::memcpy(&bits, &scaled, sizeof bits);
+    const int l = std::min(static_cast<int>((bits >> 52) & 0x7ff) - 1023, max_level);
+    return bilinear(l, x * kInversePowerOfTwo[l] - 0.5, y * kInversePowerOfTwo[l] - 0.5);
   }
+  const double lod = std::min(static_cast<double>(std::log2(static_cast<float>(texels))), static_cast<double>(max_level));
   const int l0 = static_cast<int>(lod);
   const int l1 = std::min(l0 + 1, max_level);
   const float w = static_cast<float>(lod - l0);
