@@ -2,8 +2,17 @@
 # camera, stereo depth and mapper settings; the planner's grid must block where it came too close.
 if(TARGET kestrel_stereo_sim AND TARGET kestrel_stereo_depth AND TARGET kestrel_octomap_mapper AND
    TARGET kestrel_dstar_planner)
-  kestrel_test(soak_map_test SOURCES soak_map_test.cpp
-    DEPS kestrel_stereo_sim kestrel_stereo_depth kestrel_octomap_mapper kestrel_dstar_planner)
+  add_library(kestrel_soak_replay STATIC soak_replay.cpp)
+  target_link_libraries(kestrel_soak_replay PUBLIC kestrel_stereo_sim kestrel_stereo_depth kestrel_octomap_mapper
+                        kestrel_dstar_planner)
+  kestrel_warnings(kestrel_soak_replay)
+  kestrel_test(soak_map_test SOURCES soak_map_test.cpp DEPS kestrel_soak_replay)
+  # Diagnostic (not a test): why each open position of the replay is open (tests/soak/README.md).
+  if(KESTREL_BUILD_TESTS)
+    add_executable(soak_map_trace soak_map_trace.cpp)
+    target_link_libraries(soak_map_trace PRIVATE kestrel_soak_replay)
+    kestrel_warnings(soak_map_trace)
+  endif()
 endif()
 
 # Real-time soak of the mission with the vehicle flying (issue 11 item 4). Ten minutes by default

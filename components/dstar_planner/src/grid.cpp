@@ -57,6 +57,7 @@ void validate(const GridOptions& o) {
   if (!(o.occupied_threshold >= 0 && o.occupied_threshold < 1)) bad("occupied_threshold", "must be in [0,1)");
   if (!(o.unknown_cost >= 0 && o.unknown_cost <= 1)) bad("unknown_cost", "must be in [0,1]");
   if (o.grow_margin_cells < 0) bad("grow_margin_cells", "must be >= 0");
+  if (!(o.obstacle_hold_s >= 0) || !std::isfinite(o.obstacle_hold_s)) bad("obstacle_hold_s", "must be finite and >= 0");
 }
 
 }  // namespace
@@ -221,6 +222,39 @@ void PlanningGrid::inflate(const Index3& c, int delta, std::vector<Index3>* chan
 
 void PlanningGrid::set_effective(const Index3& p, float eff, std::vector<Index3>* changed) {
   const size_t i = id(p);
+  const bool now_occ = eff > options_.occupied_threshold;
+  if (!held_.empty()) {
+    auto h = held_.find(pack(p));
+    if (h != held_.end()) {
+      if (!now_occ) {  // still free in the map: stays held, released with the newest map value
+        h->second.cost = eff;
+        return;
+      }
+      held_.erase(h);  // occupied again: the map's value applies, the hold ends (and restarts later)
+    }
+  }
+  if (holding_ && options_.obstacle_hold_s > 0 && !now_occ && cost_[i] > options_.occupied_threshold) {
+    const double until = map_time_s_ + options_.obstacle_hold_s;
+    held_[pack(p)] = {until, eff, p};
+    releases_.push({until, pack(p)});
+    return;
+  }
+  set_cost(i, p, eff, changed);
+}
+
+void PlanningGrid::release_held(std::vector<Index3>* changed) {
+  while (!releases_.empty() && releases_.top().first <= map_time_s_) {
+    const auto [until, key] = releases_.top();
+    releases_.pop();
+    auto h = held_.find(key);
+    if (h == held_.end() || h->second.until_s != until) continue;  // renewed or ended since
+    const Hold hold = h->second;
+    held_.erase(h);
+    set_cost(id(hold.cell), hold.cell, hold.cost, changed);
+  }
+}
+
+void PlanningGrid::set_cost(size_t i, const Index3& p, float eff, std::vector<Index3>* changed) {
   const float old = cost_[i];
   if (old == eff) return;
   const bool was_occ = old > options_.occupied_threshold;
@@ -253,7 +287,13 @@ float PlanningGrid::aggregate(const Index3& p) const {
   return known ? best : float(options_.unknown_cost);
 }
 
-void PlanningGrid::apply_changes(const std::vector<CellChange>& changes, std::vector<Index3>* changed) {
+void PlanningGrid::apply_changes(const std::vector<CellChange>& changes, std::vector<Index3>* changed,
+                                 double stamp_s) {
+  holding_ = std::isfinite(stamp_s);
+  if (holding_) {
+    map_time_s_ = std::max(map_time_s_, stamp_s);
+    release_held(changed);
+  }
   if (changes.empty()) return;
   Index3 lo = planning_cell_of_map(changes.front().map_index), hi = lo;
   for (size_t i = 0; i < changes.size(); ++i) {

@@ -119,9 +119,9 @@ void Planner::reserve(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
   impl_->search->update_cells(impl_->changed);
 }
 
-void Planner::apply_changes(const std::vector<CellChange>& changes) {
+void Planner::apply_changes(const std::vector<CellChange>& changes, double stamp_s) {
   impl_->changed.clear();
-  impl_->grid.apply_changes(changes, &impl_->changed);
+  impl_->grid.apply_changes(changes, &impl_->changed, stamp_s);
   impl_->search->update_cells(impl_->changed);
 }
 

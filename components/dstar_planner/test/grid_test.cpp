@@ -2,6 +2,8 @@
 
 #include <octomap/OcTree.h>
 
+#include <algorithm>
+#include <limits>
 #include <random>
 
 #include "kestrel/common/error.h"
@@ -203,4 +205,79 @@ TEST(PlanningGrid, GrowthThroughEachFaceKeepsCounters) {
       ASSERT_EQ(g.blocked(i), kestrel::planning::testing::brute_force_blocked(g, g.coords(i)))
           << "face " << face << " cell " << i;
   }
+}
+
+// Obstacle hold (GridOptions::obstacle_hold_s): a cell that stops being occupied keeps blocking
+// until hold seconds of map time after, renewed by every occupied value meanwhile; released cells
+// are reported as changed and the inflation counters stay exact throughout.
+TEST(PlanningGrid, ObstacleHoldKeepsAFlickeringCellBlockedUntilItExpires) {
+  GridOptions o = small_options(0.4);
+  o.obstacle_hold_s = 2.0;
+  PlanningGrid g(o);
+  std::vector<Index3> changed;
+  const Index3 c{0, 0, 0}, side{2, 0, 0};
+  auto set = [&](float cost, double t) {
+    changed.clear();
+    g.apply_changes({{c, cost}}, &changed, t);
+    expect_inflation_consistent(g);
+  };
+  set(0.9f, 10.0);
+  ASSERT_TRUE(g.occupied(g.id(c)));
+  set(0.2f, 10.1);  // seen through: held
+  EXPECT_TRUE(g.occupied(g.id(c)));
+  EXPECT_TRUE(g.blocked(g.id(side)));
+  EXPECT_EQ(g.held_cells(), 1u);
+  EXPECT_TRUE(changed.empty()) << "a held cell changes nothing the search must see";
+  set(0.8f, 11.5);  // hit again within the hold: occupied, hold ended
+  EXPECT_EQ(g.held_cells(), 0u);
+  set(0.3f, 11.6);  // a new hold, until 13.6
+  changed.clear();
+  g.apply_changes({}, &changed, 13.5);  // an empty batch still advances map time
+  EXPECT_TRUE(g.occupied(g.id(c)));
+  g.apply_changes({}, &changed, 13.6);
+  EXPECT_FALSE(g.occupied(g.id(c)));
+  EXPECT_FLOAT_EQ(g.cost(g.id(c)), 0.3f) << "released with the map's newest value";
+  EXPECT_FALSE(g.blocked(g.id(side)));
+  EXPECT_EQ(g.held_cells(), 0u);
+  EXPECT_NE(std::find(changed.begin(), changed.end(), c), changed.end());
+  EXPECT_NE(std::find(changed.begin(), changed.end(), side), changed.end());
+  expect_inflation_consistent(g);
+}
+
+TEST(PlanningGrid, ObstacleHoldNeedsStampsAndCanBeOff) {
+  for (const bool stamped : {false, true}) {
+    GridOptions o = small_options(0.2);
+    o.obstacle_hold_s = stamped ? 0.0 : 2.0;  // stamped with hold 0, or hold without stamps
+    PlanningGrid g(o);
+    const Index3 c{1, 1, 1};
+    const double t0 = stamped ? 1.0 : std::numeric_limits<double>::quiet_NaN();
+    g.apply_changes({{c, 0.9f}}, nullptr, t0);
+    g.apply_changes({{c, 0.1f}}, nullptr, stamped ? 1.1 : t0);
+    EXPECT_FALSE(g.occupied(g.id(c))) << (stamped ? "hold 0" : "no stamp");
+    EXPECT_EQ(g.held_cells(), 0u);
+  }
+  GridOptions bad = small_options(0.2);
+  bad.obstacle_hold_s = -1.0;
+  EXPECT_THROW(PlanningGrid{bad}, kestrel::InputError);
+}
+
+// With map cells finer than planning cells the hold is on the planning cell's aggregate: a
+// planning cell stays occupied while any of its members flickers back within the hold.
+TEST(PlanningGrid, ObstacleHoldOnAggregatedCells) {
+  GridOptions o = small_options(0.0);
+  o.map_resolution = 0.1;
+  o.obstacle_hold_s = 1.0;
+  PlanningGrid g(o);
+  const Index3 a{0, 0, 0}, b{1, 0, 0};  // two map cells of planning cell (0, 0, 0)
+  const Index3 p = g.planning_cell_of_map(a);
+  ASSERT_EQ(p, g.planning_cell_of_map(b));
+  g.apply_changes({{a, 0.9f}, {b, 0.1f}}, nullptr, 0.0);
+  g.apply_changes({{a, 0.1f}}, nullptr, 0.5);  // the aggregate drops: held until 1.5
+  EXPECT_TRUE(g.occupied(g.id(p)));
+  g.apply_changes({{b, 0.2f}}, nullptr, 1.2);  // another member changes, still free: still held
+  EXPECT_TRUE(g.occupied(g.id(p)));
+  g.apply_changes({}, nullptr, 1.5);
+  EXPECT_FALSE(g.occupied(g.id(p)));
+  EXPECT_FLOAT_EQ(g.cost(g.id(p)), 0.2f);
+  expect_inflation_consistent(g);
 }

@@ -493,6 +493,7 @@ struct UpdateContext {
   const HitHistory* history = nullptr;  ///< non-null: the hit-memory rule (dynamic_clear_max_hits)
   unsigned max_hits = 0;
   unsigned floor_hits = 0;
+  unsigned confident_hits = 0;          ///< 0 = off; see IntegratorOptions::dynamic_clear_confident_hits
   float floor = 0.0f;                   ///< lowest log-odds free rays give a voxel hit >= floor_hits times
   size_t skipped = 0;
   size_t boosted = 0;
@@ -525,6 +526,8 @@ inline Decision decide(const UpdateContext& c, const Item& item, float current) 
     // four see-through updates instead of two, which a plate most rays pass needs.
     if (!d.boosted) d.update = 0.5f * item.update;
   }
+  if (c.confident_hits > 0 && hits > c.confident_hits && !d.boosted)
+    d.update *= static_cast<float>(c.confident_hits) / static_cast<float>(hits);
   return d;
 }
 
@@ -752,6 +755,8 @@ FastIntegrator::FastIntegrator(IntegratorOptions options) : options_(options) {
     throw std::invalid_argument("dynamic_clear_max_hits must be in [0, 255]");
   if (options_.dynamic_clear_floor_hits < 1 || options_.dynamic_clear_floor_hits > 255)
     throw std::invalid_argument("dynamic_clear_floor_hits must be in [1, 255]");
+  if (options_.dynamic_clear_confident_hits < 0 || options_.dynamic_clear_confident_hits > 255)
+    throw std::invalid_argument("dynamic_clear_confident_hits must be in [0, 255]");
 }
 
 IntegrationStats FastIntegrator::insert(octomap::OcTree& tree, const std::vector<point3d>& points,
@@ -919,6 +924,7 @@ IntegrationStats FastIntegrator::insert(octomap::OcTree& tree, const std::vector
     ctx.history = history;
     ctx.max_hits = static_cast<unsigned>(options_.dynamic_clear_max_hits);
     ctx.floor_hits = static_cast<unsigned>(std::max(options_.dynamic_clear_floor_hits, 1));
+    ctx.confident_hits = static_cast<unsigned>(std::max(options_.dynamic_clear_confident_hits, 0));
     // One miss under the threshold: a hit (log-odds > -miss for any prob_hit > 1 - prob_miss)
     // lifts such a voxel back over it.
     ctx.floor = std::max(ctx.occ_threshold + miss, ctx.clamp_min);

@@ -29,6 +29,7 @@ IntegratorOptions integrator_options(const MapperOptions& o) {
   io.dynamic_clear_core_radius = o.dynamic_clear_core_radius;
   io.dynamic_clear_max_hits = o.dynamic_clear_max_hits;
   io.dynamic_clear_floor_hits = o.dynamic_clear_floor_hits;
+  io.dynamic_clear_confident_hits = o.dynamic_clear_confident_hits;
   return io;
 }
 
@@ -48,6 +49,8 @@ void validate(const MapperOptions& o) {
     bad("dynamic_clear_max_hits", "must be in [0, 255] updates");
   if (o.dynamic_clear_floor_hits < 1 || o.dynamic_clear_floor_hits > 255)
     bad("dynamic_clear_floor_hits", "must be in [1, 255] updates");
+  if (o.dynamic_clear_confident_hits < 0 || o.dynamic_clear_confident_hits > 255)
+    bad("dynamic_clear_confident_hits", "must be in [0, 255] updates");
   if (o.threads < 1) bad("threads", "must be >= 1");
   if (!(o.rebuild_min_shift_voxels >= 0.0) || !std::isfinite(o.rebuild_min_shift_voxels))
     bad("rebuild_min_shift_voxels", "must be finite and >= 0");
@@ -72,6 +75,8 @@ MapperOptions MapperOptions::from_parameters(const Parameters& p) {
       static_cast<int>(p.get_int("dynamic_clear_max_hits", o.dynamic_clear_max_hits, 0, 255));
   o.dynamic_clear_floor_hits =
       static_cast<int>(p.get_int("dynamic_clear_floor_hits", o.dynamic_clear_floor_hits, 1, 255));
+  o.dynamic_clear_confident_hits =
+      static_cast<int>(p.get_int("dynamic_clear_confident_hits", o.dynamic_clear_confident_hits, 0, 255));
   o.ground_filter = p.get_bool("ground_filter", o.ground_filter);
   o.ground_z = p.get_double("ground_z", o.ground_z);
   o.threads = static_cast<int>(p.get_int("threads", o.threads, 1, 64));

@@ -248,6 +248,47 @@ TEST(FastIntegrator, HitMemoryBoostsOnlyYoungVoxelsAndKeepsOftenHitVoxelsWithinO
   }
 }
 
+TEST(FastIntegrator, ConfidentHitsScaleTheMissOfOftenHitVoxelsOnly) {
+  // dynamic_clear_confident_hits 16: a voxel hit in n > 16 updates gets (half miss) x 16 / n; a
+  // voxel hit in a few updates is boosted away as before.
+  const octomap::point3d origin(0.05f, 0.05f, 1.05f);
+  const octomap::point3d voxel(3.05f, 0.05f, 1.05f);
+  const octomap::point3d far(10.05f, 0.05f, 1.05f);
+  const float miss = static_cast<float>(octomap::logodds(0.4));
+  const float clamp_max = static_cast<float>(octomap::logodds(0.971));
+  IntegratorOptions o = exact_options(7.0, 1);
+  o.dynamic_clear_log_odds = -2.0f;
+  o.dynamic_clear_max_hits = 16;
+  o.dynamic_clear_confident_hits = 16;
+  FastIntegrator integrator(o);
+  auto run = [&](int hits, int frees, octomap::OcTree& tree, HitHistory& history) {
+    for (int i = 0; i < hits; ++i) integrator.insert(tree, {voxel}, origin, {}, nullptr, &history);
+    for (int i = 0; i < frees; ++i) integrator.insert(tree, {}, origin, {far}, nullptr, &history);
+    return tree.search(voxel)->getLogOdds();
+  };
+  {
+    auto tree = make_tree();
+    HitHistory history;
+    EXPECT_LE(run(3, 2, *tree, history), 0.0f) << "a young voxel is still boosted away in two frames";
+  }
+  {
+    auto tree = make_tree();
+    HitHistory history;
+    // 64 hit updates: each see-through update takes 0.5 x 0.405 x 16 / 64 = 0.05.
+    const float after_twenty = run(64, 20, *tree, history);
+    EXPECT_NEAR(after_twenty, clamp_max + 20 * 0.5f * miss * 16.0f / 64.0f, 1e-4f);
+    EXPECT_GT(after_twenty, 2.0f) << "20 see-through updates (8 without the scaling) do not erase it";
+    // Seen through long enough it still clears, to the same floor.
+    EXPECT_FLOAT_EQ(run(0, 200, *tree, history), miss);
+  }
+  {
+    auto tree = make_tree();
+    HitHistory history;
+    // At 16 hit updates, not above: the plain half miss.
+    EXPECT_NEAR(run(16, 2, *tree, history), clamp_max + 2 * 0.5f * miss, 1e-4f);
+  }
+}
+
 TEST(FastIntegrator, AVoxelHitInAFrameGetsNoMissFromTheSameFrame) {
   // Occupied wins within a frame (OctoMap's computeUpdate): a ray ending in the voxel and another
   // passing through it in the same frame give exactly one hit, with or without dynamic clearing.

@@ -68,6 +68,7 @@ class DStarPlannerComponent : public rt::Component {
     options_.grid.resolution = p.get_double("resolution", 0.2, 0.01, 10.0);
     options_.grid.safety_radius = p.get_double("safety_radius", 1.4, 0.0, 20.0);
     options_.grid.occupied_threshold = p.get_double("occupied_threshold", 0.5, 0.0, 0.999);
+    options_.grid.obstacle_hold_s = p.get_double("obstacle_hold_s", options_.grid.obstacle_hold_s, 0.0, 60.0);
     options_.grid.unknown_cost = p.get_choice("unknown", "free", {"free", "occupied"}) == "free" ? 0.0 : 1.0;
     options_.grid.grow_margin_cells = static_cast<int>(p.get_int("grow_margin_cells", 8, 0, 1000));
     options_.search.cost_scale = p.get_double("cost_scale", -1.0, -1.0, 1000.0);
@@ -193,7 +194,7 @@ class DStarPlannerComponent : public rt::Component {
         break;
       }
       if (!replica_.apply(it->second.delta)) break;
-      planner_->apply_changes(changes);
+      planner_->apply_changes(changes, static_cast<double>(it->second.stamp_ns) * 1e-9);
       map_stamp_ns_ = std::max(map_stamp_ns_, it->second.stamp_ns);
       pending_.erase(it);
       ++applied;

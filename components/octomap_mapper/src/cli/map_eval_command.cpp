@@ -86,6 +86,8 @@ int run_eval(const std::vector<std::string>& argv) {
   o.mapper.dynamic_clear_max_hits = static_cast<int>(args.get_int("max-hits", o.mapper.dynamic_clear_max_hits));
   o.mapper.dynamic_clear_floor_hits =
       static_cast<int>(args.get_int("floor-hits", o.mapper.dynamic_clear_floor_hits));
+  o.mapper.dynamic_clear_confident_hits =
+      static_cast<int>(args.get_int("confident-hits", o.mapper.dynamic_clear_confident_hits));
   o.depth.cloud.free_ray_stride = static_cast<int>(args.get_int("free-ray-stride", o.depth.cloud.free_ray_stride));
   o.depth.cloud.free_ray_window_px =
       static_cast<int>(args.get_int("free-ray-window", o.depth.cloud.free_ray_window_px));
@@ -147,7 +149,7 @@ KESTREL_REGISTER_COMMAND(
     "map eval", "map a simulated world from rendered stereo and score it against ground truth",
     "kestrel map eval --world NAME|PATH|all [--rate 5] [--duration S (whole trajectory)] [--width 640] [--height 480]\n"
     "                 [--resolution 0.1] [--max-range 7] [--dynamic-clear -2] [--core-radius R]\n"
-    "                 [--max-hits 16] [--floor-hits 4] [--free-ray-stride 4] [--free-ray-window 8]\n"
+    "                 [--max-hits 16] [--floor-hits 4] [--confident-hits N] [--free-ray-stride 4] [--free-ray-window 8]\n"
     "                 [--free-ray-margin-px 1] [--free-ray-margin 0.1]\n"
     "                 [--uniqueness 15] [--threads N] [--save PREFIX] [--json]\n"
     "  Renders the world's trajectory (stereo_sim), computes SGM depth + free rays (stereo_depth), maps them\n"

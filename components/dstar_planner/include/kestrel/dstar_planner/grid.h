@@ -20,7 +20,11 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <limits>
+#include <queue>
+#include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -81,6 +85,17 @@ struct GridOptions {
   double occupied_threshold = 0.5; ///< cost > threshold => occupied (thesis eq. 5.1)
   double unknown_cost = 0.0;       ///< cost of cells with no knowledge; default optimistic (traversable)
   int grow_margin_cells = 8;       ///< extra cells added around a box the grid must grow to include
+  /// Obstacle persistence, seconds of map time (the stamps passed to apply_changes): a planning
+  /// cell that stops being occupied stays occupied (and inflating) until this long after, and an
+  /// occupied value within that time renews it. Why: a thin structure (a 0.06 m plate in 0.1 m
+  /// voxels) is hit by a few rays of some frames and seen through by most rays of the others, so
+  /// its voxels flicker between occupied and free from one map update to the next; a plan made in
+  /// a "free" instant routes through it. Holding what was seen occupied a moment ago is the planner's
+  /// short-term memory (like the voxel decay of spatio-temporal voxel layers); the map itself stays
+  /// as the sensor model says, so moving people still vanish from it within two updates and from
+  /// the planner's grid this long after. Only batches with a stamp hold (without one the grid is the
+  /// thesis' grid, cost = current occupancy); 0 = off.
+  double obstacle_hold_s = 2.0;
 };
 
 /// Dense grid over a growing box. Cells are addressed by a linear id valid for the current
@@ -136,7 +151,14 @@ class PlanningGrid {
   /// Applies a batch of changed map cells. Grows the grid when needed; updates costs and the
   /// inflation counters. Appends to `changed` (if non-null) every planning cell whose effective
   /// cost or blocked state changed — exactly what the search must re-examine.
-  void apply_changes(const std::vector<CellChange>& changes, std::vector<Index3>* changed = nullptr);
+  /// `stamp_s` (map time of the batch, seconds, e.g. the delta's header stamp) drives the obstacle
+  /// hold: first every hold that expired by then is released (also for an empty batch), then cells
+  /// that stop being occupied are held until stamp_s + obstacle_hold_s. NaN (the default) creates
+  /// no holds and releases none; a stamp older than the newest seen counts as the newest.
+  void apply_changes(const std::vector<CellChange>& changes, std::vector<Index3>* changed = nullptr,
+                     double stamp_s = std::numeric_limits<double>::quiet_NaN());
+  /// Planning cells currently occupied only because of the obstacle hold.
+  size_t held_cells() const { return held_.size(); }
 
   /// Sets planning-cell costs directly (tests, synthetic worlds); NaN = unknown.
   void set_planning_costs(const std::vector<std::pair<Index3, float>>& cells, std::vector<Index3>* changed);
@@ -157,6 +179,12 @@ class PlanningGrid {
   void inflate(const Index3& c, int delta, std::vector<Index3>* changed);
   float aggregate(const Index3& p) const;
   void set_effective(const Index3& p, float eff, std::vector<Index3>* changed);
+  void set_cost(size_t i, const Index3& p, float eff, std::vector<Index3>* changed);
+  void release_held(std::vector<Index3>* changed);
+  static uint64_t pack(const Index3& p) {
+    return (uint64_t(uint32_t(p.x) & 0x1FFFFF) << 42) | (uint64_t(uint32_t(p.y) & 0x1FFFFF) << 21) |
+           uint64_t(uint32_t(p.z) & 0x1FFFFF);
+  }
   bool aggregating() const { return aggregating_; }
   CellBox map_box_for(const CellBox& plan_box) const;
 
@@ -170,6 +198,20 @@ class PlanningGrid {
   std::vector<Index3> sphere_;
   MapLayer layer_;
   std::vector<Index3>* pending_changed_ = nullptr;  // change sink while reallocating
+  // Obstacle hold: held cells keep their last occupied cost in cost_; `cost` is what the map says
+  // now (applied on release). The heap orders releases; entries whose time no longer matches the
+  // cell's record (renewed or ended by a new occupied value) are skipped when popped.
+  struct Hold {
+    double until_s;
+    float cost;
+    Index3 cell;
+  };
+  std::unordered_map<uint64_t, Hold> held_;
+  std::priority_queue<std::pair<double, uint64_t>, std::vector<std::pair<double, uint64_t>>,
+                      std::greater<std::pair<double, uint64_t>>>
+      releases_;
+  double map_time_s_ = -std::numeric_limits<double>::infinity();  // newest stamp seen
+  bool holding_ = false;  // the batch being applied has a stamp: cells may be held
 };
 
 }  // namespace kestrel::planning

@@ -89,8 +89,10 @@ class Planner {
   /// once so that map deltas inside it never trigger a growth. Cells stay unknown; the grid may
   /// still grow beyond the box later. Throws kestrel::InputError for non-finite or inverted boxes.
   void reserve(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi);
-  /// A batch of changed map cells (an octree delta).
-  void apply_changes(const std::vector<CellChange>& changes);
+  /// A batch of changed map cells (an octree delta). `stamp_s`: its map time in seconds (the
+  /// delta's stamp), which drives GridOptions::obstacle_hold_s; NaN = no hold (PlanningGrid::apply_changes).
+  void apply_changes(const std::vector<CellChange>& changes,
+                     double stamp_s = std::numeric_limits<double>::quiet_NaN());
   /// Every leaf of a whole tree (its resolution must equal options.grid.map_resolution).
   void load_octree(const octomap::OcTree& tree);
   PlanResult plan();

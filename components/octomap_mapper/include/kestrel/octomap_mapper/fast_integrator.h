@@ -54,6 +54,12 @@ struct IntegratorOptions {
   /// boost, no floor). Unused while dynamic_clear_log_odds == 0.
   int dynamic_clear_max_hits = 0;
   int dynamic_clear_floor_hits = 4;  ///< [1, 255]; see dynamic_clear_max_hits
+  /// Confidence of established voxels (needs the hit memory): a voxel hit in n > this many updates
+  /// gets its (half) miss scaled by this / n, so see-through updates undo hits in proportion to how
+  /// many there were (a voxel hit in 250 updates needs ~16x the see-through updates of one hit in
+  /// 16). Such voxels are never boosted (n >= dynamic_clear_max_hits), so people, hit in a few
+  /// updates, still clear as before. 0 = off.
+  int dynamic_clear_confident_hits = 0;
   /// Use the portable scalar ray kernel even where the AVX2 kernel could run (benchmarks, tests).
   bool force_scalar = false;
 };

@@ -54,6 +54,10 @@ struct MapperOptions {
   /// (16 = 3.2 s of hits at 5 Hz, 0.8 s at 20 Hz). max_hits 0 = the unconditional boost, no floor.
   int dynamic_clear_max_hits = 16;
   int dynamic_clear_floor_hits = 4;  ///< [1, 255] updates
+  /// A voxel hit in n > this many updates gets its miss scaled by this / n (IntegratorOptions::
+  /// dynamic_clear_confident_hits): structure seen in many updates is not erased by a short run of
+  /// see-through updates from a new viewpoint. [0, 255]; 0 = off.
+  int dynamic_clear_confident_hits = 0;
 
   bool ground_filter = false;       ///< drop endpoints below ground_z (map frame) before insertion
   double ground_z = 0.05;           ///< metres, map frame
