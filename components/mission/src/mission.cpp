@@ -998,7 +998,7 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
         if (p.dense) rt.depth.add(p.times.depth_done_ms);
         rt.odometry.add(p.times.odometry_done_ms);
         latest_estimate = p.T_map_base.translation();
-        if (sequence.update(p.t, latest_estimate) == GoalSequence::Event::kViaReached) cv.notify_all();
+        sequence.update(p.t, latest_estimate);  // the back stage plans to sequence.index() next
         command = follower.command(latest_estimate, yaw_of(p.T_map_base));
         command_t = p.t;
         p.times.control_ms = ms_since(tc);
