@@ -50,7 +50,7 @@ TEST(SoakMap, ThinStructuresTheSoakFliesPastStayInThePlannersMap) {
   // file runs).
   for (const char* key : {"prob_hit", "prob_miss", "clamping_min", "clamping_max", "occupancy_threshold",
                           "dynamic_clear_log_odds", "dynamic_clear_core_radius", "dynamic_clear_max_hits",
-                          "dynamic_clear_floor_hits"})
+                          "dynamic_clear_floor_hits", "dynamic_clear_confident_hits"})
     ASSERT_FALSE(replay.mapper_parameters().has(key)) << kSoakLaunch << " overrides the mapper's " << key
                                                       << ": this test checks the mapper's defaults";
   const double pass_limit_m = replay.pass_limit_m();
@@ -76,10 +76,11 @@ TEST(SoakMap, ThinStructuresTheSoakFliesPastStayInThePlannersMap) {
   }
   std::printf("%zu replayed frames; %zu flown positions closer than %.2f m to a true obstacle, %zu of them open "
               "in the planner's grid (mapper: dynamic_clear_log_odds %.2f, max_hits %d, floor_hits %d, "
-              "clamping_min %.4f, prob_miss %.2f)\n",
+              "confident_hits %d, clamping_min %.4f, prob_miss %.2f; planner: obstacle hold %.2f s)\n",
               flight.size(), close, pass_limit_m, open, mapper_options.dynamic_clear_log_odds,
               mapper_options.dynamic_clear_max_hits, mapper_options.dynamic_clear_floor_hits,
-              mapper_options.clamping_min, mapper_options.prob_miss);
+              mapper_options.dynamic_clear_confident_hits,
+              mapper_options.clamping_min, mapper_options.prob_miss, grid_options.obstacle_hold_s);
   ASSERT_GT(close, 0u) << flight_path << " no longer passes close to an obstacle: the test would check nothing";
   // The recorded 3-minute flight leaves none open (see the top); any other flight is judged as
   // strictly (data/soak_10min_flight.csv: tests/soak/README.md).

@@ -56,8 +56,9 @@ struct MapperOptions {
   int dynamic_clear_floor_hits = 4;  ///< [1, 255] updates
   /// A voxel hit in n > this many updates gets its miss scaled by this / n (IntegratorOptions::
   /// dynamic_clear_confident_hits): structure seen in many updates is not erased by a short run of
-  /// see-through updates from a new viewpoint. [0, 255]; 0 = off.
-  int dynamic_clear_confident_hits = 0;
+  /// see-through updates from a new viewpoint (the soak's radar wing, hit in 12-255 updates on earlier
+  /// legs, was cleared by the ~20 edge-on updates of each approach). [0, 255]; 0 = off.
+  int dynamic_clear_confident_hits = 16;
 
   bool ground_filter = false;       ///< drop endpoints below ground_z (map frame) before insertion
   double ground_z = 0.05;           ///< metres, map frame
