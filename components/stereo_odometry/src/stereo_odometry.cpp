@@ -468,7 +468,7 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
     const Eigen::Isometry3d D =
         from_previous ? T_src_cur : Eigen::Isometry3d(previous_->T_odom_base.inverse() * T_odom_base_);
     r.T_prev_cur = D;
-    r.against_reference = !from_previous;
+    r.against_reference = !from_previous && !r.recovered;
     r.reference_age = int(frame->index - source->index);
     // A recovered motion spans the lost frames, whose poses were held: the filter sees the
     // velocity over the whole gap.
@@ -493,7 +493,10 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
     r.status = TrackingStatus::kLost;
     if (r.status_reason.empty()) r.status_reason = "no reference frame";
     lost_ = true;
-    if (++consecutive_lost_ >= 3) kalman_.reset();
+    // The filter's velocity is the recovery's prior: keep it while a recovery can still come.
+    ++consecutive_lost_;
+    const bool recoverable = last_tracked_ && t - last_tracked_->t <= options_.recovery_max_gap_s;
+    if (consecutive_lost_ >= 3 && !recoverable) kalman_.reset();
   }
   for (auto& id : frame->track_ids)
     if (id < 0) id = next_track_id_++;

@@ -147,6 +147,26 @@ TEST(StereoOdometry, TrackingLossRecoversAgainstTheLastTrackedFrame) {
   EXPECT_LT(((run.pos[15] - run.pos[0]) - 15 * kStepBase).norm(), 0.04);
 }
 
+TEST(StereoOdometry, SeveralLostFramesWithinTheGapAreRecoveredWithTheFilterKept) {
+  PlaneWorld world;
+  if (world.texture.empty()) GTEST_SKIP() << "opencv-aloe missing";
+  // 4 covered frames (0.25 s from frame 7 to frame 12): more than the 3 losses after which the
+  // filter is otherwise reset, less than recovery_max_gap_s.
+  const LossRun run = run_with_blank_frames(world, 20, {8, 9, 10, 11});
+  for (int k = 8; k <= 11; ++k) {
+    EXPECT_EQ(run.results[k].status, so::TrackingStatus::kLost) << k;
+    EXPECT_TRUE(run.pos[k].isApprox(run.pos[7])) << k;
+  }
+  EXPECT_EQ(run.results[12].status, so::TrackingStatus::kOk) << run.results[12].status_reason;
+  EXPECT_TRUE(run.results[12].recovered);
+  EXPECT_FALSE(run.results[12].against_reference);
+  EXPECT_EQ(run.results[12].reference_age, 5);
+  EXPECT_LT(((run.pos[12] - run.pos[7]) - 5 * kStepBase).norm(), 0.03);
+  // The filter kept its velocity: the twist right after the recovery is the sequence's.
+  EXPECT_NEAR(run.results[12].twist[0], kStepBase.x() / 0.05, 0.15);
+  for (int k = 13; k < 20; ++k) EXPECT_EQ(run.results[k].status, so::TrackingStatus::kOk) << k;
+}
+
 TEST(StereoOdometry, TrackingLossLongerThanTheRecoveryGapResetsFromTheLastGoodPose) {
   PlaneWorld world;
   if (world.texture.empty()) GTEST_SKIP() << "opencv-aloe missing";

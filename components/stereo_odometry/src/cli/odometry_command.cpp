@@ -118,7 +118,7 @@ int run_odometry(const std::vector<std::string>& argv) {
              "detect_ms,describe_ms,match_ms,estimate_ms,total_ms,x,y,z,vx,vy,vz,wx,wy,wz,detected_left,"
              "surf_threshold,reference_age,reference_chi2\n";
   }
-  int resets = 0, lost = 0, keyframes = 0, retried = 0, against_reference = 0, max_reference_age = 0;
+  int resets = 0, lost = 0, recovered = 0, keyframes = 0, retried = 0, against_reference = 0, max_reference_age = 0;
   std::vector<double> vo_ms;
   kestrel::Progress progress("odometry", n, json);
   const auto wall0 = std::chrono::steady_clock::now();
@@ -127,6 +127,7 @@ int run_odometry(const std::vector<std::string>& argv) {
     const vo::OdometryResult r = odometry.process(f.t, f.left, f.right);
     vo_ms.push_back(r.timings.total_ms);
     resets += r.status == vo::TrackingStatus::kReset;
+    recovered += r.recovered;
     lost += r.status == vo::TrackingStatus::kLost;
     retried += r.retried;
     against_reference += r.against_reference;
@@ -159,6 +160,7 @@ int run_odometry(const std::vector<std::string>& argv) {
                    {"frames", n},
                    {"lost", lost},
                    {"resets", resets},
+                   {"recovered", recovered},
                    {"retried_from_zero_motion", retried},
                    {"reference_tracking", options.reference_tracking},
                    {"against_reference", against_reference},
@@ -177,7 +179,8 @@ int run_odometry(const std::vector<std::string>& argv) {
   if (json) {
     std::cout << j.dump(2) << "\n";
   } else {
-    std::cout << "frames " << n << ", lost " << lost << ", resets " << resets << ", keyframes " << keyframes
+    std::cout << "frames " << n << ", lost " << lost << ", resets " << resets << ", recovered " << recovered
+              << ", keyframes " << keyframes
               << ", VO median " << median(vo_ms) << " ms/frame, end-to-start " << j["end_to_start_m"].get<double>()
               << " m\n";
     if (j.contains("ate"))

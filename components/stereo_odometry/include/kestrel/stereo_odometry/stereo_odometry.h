@@ -93,7 +93,9 @@ struct StereoOdometryOptions {
   /// that tracked (besides the lost frame), as long as it is at most this old (s). The motion
   /// over the loss is then measured instead of dropped: the thesis' reset holds the pose across
   /// the lost frames, and a loss at the onset of a 1 rad/s turn left the heading 8.9 deg off for
-  /// the rest of a real-time loop_course flight. 0 = off (reset only, as in the thesis).
+  /// the rest of a real-time loop_course flight. Every frame within the gap tries it (one more
+  /// match while tracking is lost), and the Kalman filter, whose velocity is its prior, is kept
+  /// meanwhile (otherwise reset after 3 losses). 0 = off (reset only, as in the thesis).
   double recovery_max_gap_s = 0.5;
   double max_speed_mps = 15;             ///< a larger implied speed is treated as a failure
   // Keyframes: a new keyframe when any threshold is exceeded since the last one.
@@ -146,7 +148,8 @@ struct OdometryResult {
   /// that tracked (recovery_max_gap_s): the pose continues without a gap (status kOk).
   bool recovered = false;
   /// The motion was measured against the reference frame (reference_tracking); false: against
-  /// the previous frame (the first frame after a reference switch, a fallback, frame-to-frame).
+  /// the previous frame (the first frame after a reference switch, a fallback, frame-to-frame)
+  /// or, when `recovered`, against the last tracked frame.
   bool against_reference = false;
   /// Frames from the frame the motion was measured against to this one (1 = the previous one).
   int reference_age = 0;
