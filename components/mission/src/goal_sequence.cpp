@@ -87,13 +87,15 @@ int GoalSequence::skipped() const {
 }
 
 std::string GoalSequence::describe_problem() const {
+  std::string out;
+  auto add = [&out](const char* text) { out += (out.empty() ? "" : "; ") + std::string(text); };
   char buf[256];
   const TargetOutcome& goal = outcomes_.back();
   if (goal.state == TargetOutcome::State::kStalled) {
     std::snprintf(buf, sizeof buf, "no progress toward the goal (%.2f, %.2f, %.2f) for %.0f s (estimate %.2f m from it)",
                   goal.point.x(), goal.point.y(), goal.point.z(), options_.no_progress_timeout_s,
                   goal.estimate_distance_m);
-    return buf;
+    add(buf);
   }
   for (size_t i = 0; i + 1 < outcomes_.size(); ++i) {
     const TargetOutcome& o = outcomes_[i];
@@ -102,9 +104,9 @@ std::string GoalSequence::describe_problem() const {
                   "(estimate %.2f m from it)",
                   i + 1, o.point.x(), o.point.y(), o.point.z(), o.t_s, options_.no_progress_timeout_s,
                   o.estimate_distance_m);
-    return buf;
+    add(buf);
   }
-  return "";
+  return out;
 }
 
 }  // namespace kestrel::mission

@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdio>
 #include <chrono>
 #include <cmath>
@@ -179,6 +180,17 @@ void draw_timing_plot(const std::vector<StageTimes>& steps, const std::string& p
 double process_cpu_s(const rusage& u) {
   return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
          1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+/// Lowers the calling thread's priority by `increment` nice levels relative to where it is (a
+/// mission run under `nice -n 19` stays at 19; an absolute setpriority would raise it, and root may).
+/// Linux: the calling thread only; its future threads inherit it. Failing is harmless.
+void lower_thread_priority(int increment) {
+  const auto tid = static_cast<id_t>(::gettid());
+  errno = 0;
+  const int base = getpriority(PRIO_PROCESS, tid);
+  if (base == -1 && errno != 0) return;
+  (void)setpriority(PRIO_PROCESS, tid, std::min(19, base + increment));
 }
 
 std::string format_m(double metres) {
@@ -685,8 +697,8 @@ class Pipeline {
   // Real time: the SLAM thread. Keyframes are never dropped (each is a graph node and a mapper
   // keyframe); on stop the queue is drained so the node ids handed out all exist.
   void slam_loop() {
-    // Linux: this thread only (RealtimeSettings::slam_nice). Failing to lower it is harmless.
-    (void)setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), spec_.realtime.slam_nice);
+    // RealtimeSettings::slam_nice, relative to the process' niceness.
+    lower_thread_priority(spec_.realtime.slam_nice);
     for (;;) {
       SlamJob job;
       {
@@ -874,7 +886,7 @@ void record_targets(const GoalSequence& sequence, MissionResult* result) {
   result->stall_reason = sequence.describe_problem();
 }
 
-void run_lockstep(const MissionSpec& spec, const RunOptions& options, sim::StereoRenderer& renderer, Pipeline& pipeline, const std::vector<Eigen::Vector3d>& goals,
+void run_lockstep(const MissionSpec& spec, const RunOptions& options, sim::StereoRenderer& renderer, Pipeline& pipeline,
                   Scorer& scorer, MissionResult& result) {
   Vehicle vehicle(spec.start, spec.start_yaw, spec.limits, spec.wind_mps);
   PathFollower follower(spec.follower);
@@ -930,8 +942,7 @@ void run_lockstep(const MissionSpec& spec, const RunOptions& options, sim::Stere
 // every node's cloud). The back thread runs at a lower scheduling priority: on a shared machine
 // the estimate the vehicle flies on matters more than a fresher map.
 void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::StereoRenderer& renderer,
-                  Pipeline& pipeline, const std::vector<Eigen::Vector3d>& goals, Scorer& scorer,
-                  MissionResult& result) {
+                  Pipeline& pipeline, Scorer& scorer, MissionResult& result) {
   const double rate = options.realtime_rate_hz > 0 ? options.realtime_rate_hz : spec.camera_rate_hz;
   const double period = 1.0 / rate;
   const int map_every = spec.realtime.map_every_n_frames;
@@ -976,9 +987,10 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
     // inherits it; the back stage +5) gets what the renderer leaves, never the reverse. Without
     // this the renderer slipped behind its period at 640x480 and the camera, not the pipeline,
     // set the frame rate. Failing to lower the priority is harmless.
-    (void)setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 2);
+    lower_thread_priority(2);
     try {
       int since_mapped = map_every;  // the first frame is mapped
+      bool retarget = false;         // a new target: the next frame goes to the back stage at once
       for (;;) {
         Captured c;
         {
@@ -989,7 +1001,9 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
           camera_slot.reset();
         }
         const double wait_ms = ms_since(c.stamp) - c.render_ms;
-        const bool mapper_takes_it = since_mapped + 1 >= map_every;
+        const bool forced = retarget;
+        retarget = false;
+        const bool mapper_takes_it = forced || since_mapped + 1 >= map_every;
         Perception p = pipeline.perceive(c.t, c.stamp, c.frame, c.T_map_base_true, mapper_takes_it);
         p.times.render_ms = c.render_ms;
         p.times.wait_ms = wait_ms;
@@ -998,12 +1012,15 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
         if (p.dense) rt.depth.add(p.times.depth_done_ms);
         rt.odometry.add(p.times.odometry_done_ms);
         latest_estimate = p.T_map_base.translation();
-        sequence.update(p.t, latest_estimate);  // the back stage plans to sequence.index() next
+        // A new target: the back stage plans to sequence.index() with the next frame (this one
+        // may have no disparity), not up to map_every frames later.
+        const GoalSequence::Event event = sequence.update(p.t, latest_estimate);
+        retarget = event == GoalSequence::Event::kViaReached || event == GoalSequence::Event::kViaSkipped;
         command = follower.command(latest_estimate, yaw_of(p.T_map_base));
         command_t = p.t;
         p.times.control_ms = ms_since(tc);
         scorer.frame(p, &result);
-        if (ordinary(p) && ++since_mapped < map_every) continue;  // not for the mapper (by design, not a drop)
+        if (ordinary(p) && !forced && ++since_mapped < map_every) continue;  // not for the mapper (by design, not a drop)
         since_mapped = 0;
         ++rt.map_offered;
         // An ordinary frame still waiting for the back stage is superseded by this one.
@@ -1022,7 +1039,7 @@ void run_realtime(const MissionSpec& spec, const RunOptions& options, sim::Stere
   std::thread back([&] {
     // Per-thread niceness (Linux: the calling thread only; the mapper's workers inherit it).
     // Failing to lower the priority is harmless, so the result is ignored.
-    (void)setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 5);
+    lower_thread_priority(5);
     try {
       for (;;) {
         // Everything queued at once: keyframes that piled up while this stage was busy are all
@@ -1203,8 +1220,8 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
       Eigen::Translation3d(spec.start) * Eigen::AngleAxisd(spec.start_yaw, Eigen::Vector3d::UnitZ());
   Pipeline pipeline(spec, world, calib, T_map_start, goals, options.realtime);
   Scorer scorer(world, spec);
-  if (options.realtime) run_realtime(spec, options, renderer, pipeline, goals, scorer, result);
-  else run_lockstep(spec, options, renderer, pipeline, goals, scorer, result);
+  if (options.realtime) run_realtime(spec, options, renderer, pipeline, scorer, result);
+  else run_lockstep(spec, options, renderer, pipeline, scorer, result);
   if (pipeline.slam() && pipeline.slam()->num_nodes() > 0) pipeline.slam()->optimize();
   pipeline.reintegrate_final_graph();
   scorer.finish(pipeline.slam(), pipeline.optimizations(), pipeline.map_rebuilds(), &result);
@@ -1237,8 +1254,12 @@ std::string judge(const MissionSpec& spec, const MissionResult& r, const Eigen::
   for (const auto& o : r.targets) via_skipped += o.state == TargetOutcome::State::kSkipped;
   const bool stalled = !r.targets.empty() && r.targets.back().state == TargetOutcome::State::kStalled;
   if (spec.pass.reach_goal && !r.reached_goal) {
-    if (stalled)
-      return r.stall_reason + ", true position " + format_m((final_true_position - spec.goal).norm()) + " m from it";
+    if (stalled) {  // the stall comes first in stall_reason: the true distance belongs to it
+      const std::string truth = ", true position " + format_m((final_true_position - spec.goal).norm()) + " m from it";
+      const size_t end = r.stall_reason.find("; ");
+      return end == std::string::npos ? r.stall_reason + truth
+                                      : r.stall_reason.substr(0, end) + truth + r.stall_reason.substr(end);
+    }
     return "goal not reached within max_time_s" + (r.stall_reason.empty() ? std::string() : "; " + r.stall_reason);
   }
   if (via_skipped > spec.pass.max_via_skipped) return r.stall_reason;

@@ -72,12 +72,34 @@ TEST(GoalSequence, AnEstimateAtTheGoalThatTheScorerDoesNotConfirmStalls) {
   EXPECT_EQ(s.update(14.0, {5, 0, 2}), Event::kNone) << "a stall is final";
 }
 
-TEST(GoalSequence, TimeoutZeroNeverGivesUpAndNonFiniteEstimatesDecideNothing) {
+TEST(GoalSequence, TimeoutZeroNeverGivesUp) {
   km::GoalSequence s({{10, 0, 2}, {0, 10, 2}}, options(0));
   s.update(0.0, {0, 0, 2});
   EXPECT_EQ(s.update(1e6, {0, 0, 2}), Event::kNone);
-  EXPECT_EQ(s.update(1e6 + 1, {NAN, 0, 2}), Event::kNone);
   EXPECT_EQ(s.index(), 0u);
+}
+
+TEST(GoalSequence, NonFiniteEstimatesOrTimesDecideNothing) {
+  km::GoalSequence s({{10, 0, 2}, {0, 10, 2}}, options(10));
+  s.update(0.0, {0, 0, 2});
+  // Past the timeout, but the estimate (or the time) carries no information: no skip.
+  EXPECT_EQ(s.update(20.0, {NAN, 0, 2}), Event::kNone);
+  EXPECT_EQ(s.update(NAN, {0, 0, 2}), Event::kNone);
+  EXPECT_EQ(s.index(), 0u);
+  EXPECT_EQ(s.update(20.0, {0, 0, 2}), Event::kViaSkipped) << "a finite one past the timeout does decide";
+}
+
+TEST(GoalSequence, TheProblemListsTheStallAndEverySkippedViaPoint) {
+  km::GoalSequence s({{10, 0, 2}, {20, 0, 2}, {30, 0, 2}}, options(5));
+  s.update(0.0, {0, 0, 2});
+  EXPECT_EQ(s.update(6.0, {0, 0, 2}), Event::kViaSkipped);
+  EXPECT_EQ(s.update(12.0, {0, 0, 2}), Event::kViaSkipped);
+  EXPECT_EQ(s.update(18.0, {0, 0, 2}), Event::kGoalStalled);
+  const std::string p = s.describe_problem();
+  EXPECT_EQ(p.find("no progress toward the goal"), 0u) << p;
+  EXPECT_NE(p.find("via point 1"), std::string::npos) << p;
+  EXPECT_NE(p.find("via point 2"), std::string::npos) << p;
+  EXPECT_EQ(s.skipped(), 2);
 }
 
 TEST(GoalSequence, BadTargetsAndOptionsAreRefused) {
@@ -88,5 +110,8 @@ TEST(GoalSequence, BadTargetsAndOptionsAreRefused) {
   EXPECT_THROW(km::GoalSequence({{1, 0, 0}}, bad), std::invalid_argument);
   bad = options();
   bad.no_progress_timeout_s = -1;
+  EXPECT_THROW(km::GoalSequence({{1, 0, 0}}, bad), std::invalid_argument);
+  bad = options();
+  bad.min_progress_m = 0;
   EXPECT_THROW(km::GoalSequence({{1, 0, 0}}, bad), std::invalid_argument);
 }

@@ -395,7 +395,10 @@ class VehicleSimComponent : public rt::Component {
     // The vehicle moves on to the next target on its own estimate; the goal counts as reached
     // only on the true position (GoalSequence).
     const Eigen::Vector3d estimate = T_map_est_.translation();
-    switch (sequence_->update(t, estimate)) {
+    // Decisions on a new estimate only, as in the in-process mission: a stale one says nothing.
+    const bool new_estimate = est_stamp_ns_ != sequenced_stamp_ns_;
+    sequenced_stamp_ns_ = est_stamp_ns_;
+    switch (new_estimate ? sequence_->update(t, estimate) : GoalSequence::Event::kNone) {
       case GoalSequence::Event::kViaReached:
       case GoalSequence::Event::kViaSkipped: publish_goal(); break;
       case GoalSequence::Event::kGoalStalled: finish(""); return;
@@ -407,7 +410,7 @@ class VehicleSimComponent : public rt::Component {
       finish("");
       return;
     }
-    if (t > spec_.max_time_s) finish("goal not reached within max_time_s");
+    if (t > spec_.max_time_s) finish("");  // judge(): "goal not reached within max_time_s" (+ skipped via points)
   }
 
   // --- report ------------------------------------------------------------------------------------
@@ -476,6 +479,7 @@ class VehicleSimComponent : public rt::Component {
 
   Eigen::Isometry3d T_map_est_ = Eigen::Isometry3d::Identity();
   int64_t est_stamp_ns_ = -1;
+  int64_t sequenced_stamp_ns_ = -1;  // the estimate the goal sequence last decided on
   double est_wall_ = 0;
   std::vector<Eigen::Vector3d> path_, last_path_;
   int64_t path_stamp_ns_ = -1;

@@ -56,7 +56,7 @@ class GoalSequence {
   /// One per target, via points first, the goal last.
   const std::vector<TargetOutcome>& outcomes() const { return outcomes_; }
   int skipped() const;
-  /// Human-readable reason of the stall or the first skip ("" when neither happened).
+  /// The stall and every skipped via point, "; "-separated ("" when neither happened).
   std::string describe_problem() const;
 
  private:
