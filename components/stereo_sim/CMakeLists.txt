@@ -22,6 +22,7 @@ kestrel_plugin(kestrel_stereo_sim_cli
 # Split in three executables so each stays well under a minute on the loaded machine.
 kestrel_test(stereo_sim_test
   SOURCES test/primitives_test.cpp test/world_test.cpp test/trajectory_test.cpp test/sequence_test.cpp
+          test/float_bits_test.cpp
   DEPS kestrel_stereo_sim)
 kestrel_test(stereo_sim_render_test SOURCES test/renderer_test.cpp DEPS kestrel_stereo_sim)
 kestrel_test(stereo_sim_worlds_test SOURCES test/shipped_worlds_test.cpp DEPS kestrel_stereo_sim)

@@ -5,14 +5,13 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <cstdint>
-#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <thread>
 #include <vector>
 
 #include "kestrel/common/error.h"
+#include "kestrel/stereo_sim/float_bits.h"
 
 namespace kestrel::sim {
 
@@ -52,21 +51,6 @@ Eigen::Matrix3d R_body_optical() {
 
 namespace {
 
-/// The next float/double above x (std::nextafter(x, +inf)) without the libm call, which was
-/// 2 % of a frame (once per ray and per primitive test): steps the IEEE-754 bit pattern.
-template <class Real, class Bits>
-Real next_up(Real x) {
-  static_assert(sizeof(Real) == sizeof(Bits), "bit pattern size");
-  if (!(x < std::numeric_limits<Real>::infinity())) return x;  // +inf, NaN
-  if (x == Real(0)) return std::numeric_limits<Real>::denorm_min();
-  Bits b;
-  std::memcpy(&b, &x, sizeof b);
-  b = x > Real(0) ? b + 1 : b - 1;
-  std::memcpy(&x, &b, sizeof b);
-  return x;
-}
-float next_up(float x) { return next_up<float, uint32_t>(x); }
-double next_up(double x) { return next_up<double, uint64_t>(x); }
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 

@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdint>
-#include <cstring>
 #include <stdexcept>
+
+#include "kestrel/stereo_sim/float_bits.h"
 
 namespace kestrel::sim {
 
@@ -201,12 +201,7 @@ float Texture::sample(double u, double v, double footprint_m, bool trilinear) co
   if (!(texels > 1.0)) return bilinear(0, x - 0.5, y - 0.5);
   const int max_level = static_cast<int>(levels_.size()) - 1;
   if (!trilinear) {
-    // Nearest level round(log2(texels)) = floor(log2(texels * sqrt 2)): the binary exponent of
-    // texels * sqrt 2 (> 1, a normal double), read from its bits instead of a log2 per pixel.
-    uint64_t bits;
-    const double scaled = texels * M_SQRT2;
-    std::memcpy(&bits, &scaled, sizeof bits);
-    const int l = std::min(static_cast<int>((bits >> 52) & 0x7ff) - 1023, max_level);
+    const int l = nearest_mip_level(texels, max_level);  // no log2 per pixel
     return bilinear(l, x * kInversePowerOfTwo[l] - 0.5, y * kInversePowerOfTwo[l] - 0.5);
   }
   const double lod = std::min(static_cast<double>(std::log2(static_cast<float>(texels))), static_cast<double>(max_level));
