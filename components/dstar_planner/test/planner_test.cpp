@@ -246,3 +246,33 @@ TEST(Planner, ReserveAllocatesOnceAndKeepsPlans) {
   EXPECT_THROW(reserved.reserve({0, 0, 0}, {-1, 1, 1}), kestrel::InputError);
   EXPECT_THROW(reserved.reserve({0, 0, NAN}, {1, 1, 1}), kestrel::InputError);
 }
+
+// The obstacle hold through the facade: a wall that the map shows for one stamped delta and then
+// clears keeps the plan around it for obstacle_hold_s of map time; the released cells reach D* Lite,
+// whose next plan goes straight again.
+TEST(Planner, ObstacleHoldKeepsAFlickeringWallInThePlanUntilItExpires) {
+  kp::PlannerOptions o = options(0.2);
+  o.grid.obstacle_hold_s = 1.0;
+  kp::Planner planner(o);
+  planner.reserve(Vector3d(-1, -3, -1), Vector3d(5, 3, 1));
+  planner.update_start(Vector3d(0.1, 0.1, 0.1));
+  planner.set_goal(Vector3d(4.1, 0.1, 0.1));
+  const kp::PlanResult straight = planner.plan();
+  ASSERT_EQ(straight.status, PlanStatus::kPathValid);
+  std::vector<kp::CellChange> wall, gone;
+  for (int y = -3; y <= 3; ++y)
+    for (int z = -1; z <= 1; ++z) {
+      wall.push_back({{10, y, z}, 1.f});  // x 2.0-2.2 m across the straight line
+      gone.push_back({{10, y, z}, 0.1f});
+    }
+  planner.apply_changes(wall, 10.0);
+  planner.apply_changes(gone, 10.1);  // the map clears it at once (a flickering thin structure)
+  const kp::PlanResult held = planner.plan();
+  ASSERT_EQ(held.status, PlanStatus::kPathValid);
+  EXPECT_GT(held.length_m, straight.length_m + 0.1) << "the held wall must still be avoided";
+  expect_clear(planner, held);
+  planner.apply_changes({}, 11.1);  // map time passes: released
+  const kp::PlanResult after = planner.plan();
+  ASSERT_EQ(after.status, PlanStatus::kPathValid);
+  EXPECT_NEAR(after.length_m, straight.length_m, 1e-6);
+}
