@@ -8,7 +8,13 @@ if(TARGET kestrel_stereo_sim AND TARGET kestrel_stereo_depth AND TARGET kestrel_
   kestrel_warnings(kestrel_soak_replay)
   kestrel_test(soak_map_test SOURCES soak_map_test.cpp DEPS kestrel_soak_replay)
   # Diagnostic (not a test): why each open position of the replay is open (tests/soak/README.md).
+  # The two recorded 10-minute flights replay in ~3 min each on an idle core: `long`.
   if(KESTREL_BUILD_TESTS)
+    foreach(flight soak_10min_flight soak_10min_s5_flight)
+      add_test(NAME soak_map_test_${flight} COMMAND soak_map_test WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+      set_tests_properties(soak_map_test_${flight} PROPERTIES LABELS long TIMEOUT 1200
+                           ENVIRONMENT "KESTREL_SOAK_FLIGHT=tests/soak/data/${flight}.csv")
+    endforeach()
     add_executable(soak_map_trace soak_map_trace.cpp)
     target_link_libraries(soak_map_trace PRIVATE kestrel_soak_replay)
     kestrel_warnings(soak_map_trace)

@@ -25,6 +25,9 @@
 // (dynamic_clear_max_hits: 0), 6 with the hit memory (t 32.1-32.7 s, the first approach of the first
 // return leg: wing voxels hit in 7-10 updates, each hit undone by the next see-through update, so
 // they flicker), 0 with the planner's 2 s obstacle hold (1 s: 2; tests/soak/README.md).
+// The recorded 10-minute flights (CTest soak_map_test_soak_10min_flight / _s5_flight, label long,
+// $KESTREL_SOAK_FLIGHT) also allow 0: the first needs the mapper's confident hits (19 of 64 open
+// without, where voxels hit in 12-255 updates on earlier legs were erased by ~20 edge-on updates).
 #include <gtest/gtest.h>
 
 #include <cmath>
