@@ -149,8 +149,8 @@ KESTREL_REGISTER_COMMAND(
     "map eval", "map a simulated world from rendered stereo and score it against ground truth",
     "kestrel map eval --world NAME|PATH|all [--rate 5] [--duration S (whole trajectory)] [--width 640] [--height 480]\n"
     "                 [--resolution 0.1] [--max-range 7] [--dynamic-clear -2] [--core-radius R]\n"
-    "                 [--max-hits 16] [--floor-hits 4] [--confident-hits N] [--free-ray-stride 4] [--free-ray-window 8]\n"
-    "                 [--free-ray-margin-px 1] [--free-ray-margin 0.1]\n"
+    "                 [--max-hits 16] [--floor-hits 4] [--confident-hits 16] [--free-ray-stride 4]\n"
+    "                 [--free-ray-window 8] [--free-ray-margin-px 1] [--free-ray-margin 0.1]\n"
     "                 [--uniqueness 15] [--threads N] [--save PREFIX] [--json]\n"
     "  Renders the world's trajectory (stereo_sim), computes SGM depth + free rays (stereo_depth), maps them\n"
     "  and reports precision (occupied voxels with static ground truth within one voxel), recall of static\n"
