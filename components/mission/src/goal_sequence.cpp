@@ -1,5 +1,6 @@
 #include "kestrel/mission/goal_sequence.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -37,6 +38,7 @@ GoalSequence::GoalSequence(std::vector<Eigen::Vector3d> targets, GoalSequenceOpt
 void GoalSequence::start_leg(double t, const Eigen::Vector3d& estimate) {
   leg_started_ = true;
   best_distance_m_ = (estimate - target()).norm();
+  progress_anchor_ = estimate;
   last_progress_t_ = t;
 }
 
@@ -45,8 +47,12 @@ GoalSequence::Event GoalSequence::update(double t, const Eigen::Vector3d& estima
   if (stalled() || outcomes_.back().state == TargetOutcome::State::kReached) return Event::kNone;
   if (!leg_started_) start_leg(t, estimate);
   const double distance = (estimate - target()).norm();
-  if (distance <= best_distance_m_ - options_.min_progress_m) {
-    best_distance_m_ = distance;
+  // Progress: closer to the target than ever on this leg, or flown on (a planned detour may
+  // lead away from the target for a while). Hovering, whatever its reason, is neither.
+  const bool closer = distance <= best_distance_m_ - options_.min_progress_m;
+  if (closer || (estimate - progress_anchor_).norm() >= options_.min_progress_m) {
+    best_distance_m_ = std::min(best_distance_m_, distance);
+    progress_anchor_ = estimate;
     last_progress_t_ = t;
   }
   TargetOutcome& current = outcomes_[index_];

@@ -559,7 +559,8 @@ class Pipeline {
     times->mapping_done_ms = ms_since(p.stamp);
   }
 
-  /// Planning half: applies `update` and replans from `start` (frame stamp `t`, for the log).
+  /// Planning half: applies `update` and replans from `start`; `t` (frame time, s) is the map time
+  /// of the changes (GridOptions::obstacle_hold_s) and goes into the log.
   PlanOutput plan(const MapUpdate& update, const Eigen::Vector3d& start, size_t goal_index, double t,
                   StageTimes* times) {
     const bool rebuilt = update.rebuilt;
@@ -571,7 +572,7 @@ class Pipeline {
       planner_->set_goal(goals_[goal_index_]);
     }
     if (rebuilt) reset_planner();  // the tree object was replaced: no delta relates the two maps
-    else planner_->apply_changes(changes);
+    else planner_->apply_changes(changes, t);  // the frame time drives the planner's obstacle hold, as a delta's stamp does
     out.replanned = rebuilt || !changes.empty();
     planner_->update_start(start);
     const planning::PlanResult plan = planner_->plan();

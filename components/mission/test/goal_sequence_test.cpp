@@ -59,6 +59,15 @@ TEST(GoalSequence, AViaPointWithoutProgressIsSkipped) {
   EXPECT_EQ(s.update(20.0, {6.1, 0, 2}), Event::kNone);
 }
 
+TEST(GoalSequence, ADetourAwayFromTheTargetIsProgress) {
+  // Around a long wall: 40 s flying away from the via point and back, never hovering.
+  km::GoalSequence s({{10, 0, 2}, {0, 10, 2}}, options(10));
+  s.update(0.0, {0, 0, 2});
+  for (int k = 1; k <= 40; ++k) ASSERT_EQ(s.update(k, {0, -1.0 * k, 2}), Event::kNone) << k;
+  EXPECT_EQ(s.index(), 0u);
+  EXPECT_EQ(s.update(41.0, {9.5, 0, 2}), Event::kViaReached);
+}
+
 TEST(GoalSequence, AnEstimateAtTheGoalThatTheScorerDoesNotConfirmStalls) {
   // The drifted estimate says "arrived"; the true position is elsewhere, so no one calls
   // goal_reached(). The mission must end with a reason, not hover to its time budget.

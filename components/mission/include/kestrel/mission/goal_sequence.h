@@ -3,10 +3,11 @@
 // Ground truth stays with the scorer: the mission succeeds when the TRUE position reaches the goal
 // (components/mission/src/mission.cpp), so a drifted estimate that "arrives" elsewhere fails.
 //
-// No-progress rule: when the estimated distance to the current target has not shrunk by
-// `min_progress_m` for `no_progress_timeout_s` (the planner found no way there, the goal sits in an
-// obstacle, or the estimate says "here" while the vehicle is not), a via point is skipped and the
-// goal is declared stalled. Both are reported, so a mission ends with a reason instead of hovering
+// No-progress rule: when for `no_progress_timeout_s` the estimate has neither come `min_progress_m`
+// closer to the current target than before nor moved `min_progress_m` (the vehicle hovers: the
+// planner found no way there, the goal sits in an obstacle, or the estimate says "here" while the
+// vehicle is not), a via point is skipped and the goal is declared stalled. Moving counts, so a
+// planned detour away from the target is not mistaken for a stall. Both are reported, so a mission ends with a reason instead of hovering
 // until its time budget runs out.
 #pragma once
 
@@ -21,7 +22,7 @@ namespace kestrel::mission {
 struct GoalSequenceOptions {
   double tolerance_m = 0.7;           ///< a target is reached within this distance (m)
   double no_progress_timeout_s = 30;  ///< seconds without progress before a skip / stall; 0 = never
-  double min_progress_m = 0.5;        ///< the distance must shrink by this much to count as progress
+  double min_progress_m = 0.5;        ///< closer by, or moved by, this much counts as progress (m)
   /// Throws std::invalid_argument naming the first invalid field.
   void validate() const;
 };
@@ -66,6 +67,7 @@ class GoalSequence {
   size_t index_ = 0;
   bool leg_started_ = false;
   double best_distance_m_ = 0;  // of the current leg
+  Eigen::Vector3d progress_anchor_ = Eigen::Vector3d::Zero();  // the estimate at the last progress
   double last_progress_t_ = 0;
 };
 
