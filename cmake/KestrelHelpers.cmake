@@ -65,6 +65,14 @@ function(kestrel_setup_sanitizers)
   if(KESTREL_SANITIZE STREQUAL "address")
     add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
     add_link_options(-fsanitize=address,undefined)
+    # Eigen stops trusting malloc's 16-byte alignment when it sees __SANITIZE_ADDRESS__ and then
+    # frees through handmade_aligned_free, which reads an offset byte in front of the block. Ceres
+    # is not instrumented and allocates its Eigen matrices with plain malloc, so any matrix
+    # that crosses into our code (ceres::GradientChecker::ProbeResults in pose_graph_test) is freed
+    # at the wrong address: a heap-buffer-overflow that exists only in this build. ASan's malloc is
+    # 16-byte aligned on x86-64 (the uninstrumented libraries in the same process rely on it too),
+    # so tell Eigen what the libraries already assume and keep one allocation ABI in the process.
+    add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
   elseif(KESTREL_SANITIZE STREQUAL "thread")
     add_compile_options(-fsanitize=thread)
     add_link_options(-fsanitize=thread)
