@@ -1,0 +1,1 @@
+processes: [{components: [{type: demo_source}]}]
