@@ -6,7 +6,10 @@ PKGS="build-essential cmake ninja-build ccache pkg-config git \
   libopencv-dev liboctomap-dev libeigen3-dev libceres-dev libyaml-cpp-dev \
   libgtest-dev libgmock-dev libembree-dev libzstd-dev libompl-dev \
   chromium \
-  libwebsocketpp-dev libasio-dev nlohmann-json3-dev openssl iproute2 procps"
+  libwebsocketpp-dev libasio-dev nlohmann-json3-dev openssl iproute2 procps \
+  clang libclang-rt-dev llvm"
+# clang + libclang-rt-dev (libFuzzer and the ASan/UBSan runtimes) + llvm (llvm-symbolizer for
+# readable sanitizer stacks): the fuzz targets, tools/fuzz.sh and tools/fuzz-smoke.sh.
 SUDO=""
 if [ "$(id -u)" != "0" ]; then SUDO="sudo"; fi
 missing=""
