@@ -65,6 +65,7 @@ struct Seen {
   uint64_t replans = 0, map_sequence = 0;
   int64_t source_ns = 0;
   double plan_ms = 0;
+  Eigen::Vector3d goal = Eigen::Vector3d::Zero();  // the goal planned to (the snapped cell on fallback)
 };
 
 class Listener {
@@ -80,6 +81,7 @@ class Listener {
                   last_.map_sequence = m->map_sequence;
                   last_.source_ns = rt::to_ns(m->source_stamp);
                   last_.plan_ms = m->plan_ms;
+                  last_.goal = Eigen::Vector3d(m->goal.x, m->goal.y, m->goal.z);
                   if (first_seen_.emplace(m->map_sequence, std::chrono::steady_clock::now()).second)
                     first_status_[m->map_sequence] = last_;
                   ++count_;
@@ -89,6 +91,7 @@ class Listener {
                 std::lock_guard<std::mutex> l(mutex_);
                 paths_[rt::to_ns(m->header.stamp)] = rt::path_points(*m, "planner/path");
                 last_path_ = paths_[rt::to_ns(m->header.stamp)];
+                if (!last_path_.empty()) ends_.push_back({last_path_.front(), last_path_.back()});
                 while (paths_.size() > 64) paths_.erase(paths_.begin());
               }) {}
   Seen last() {
@@ -120,6 +123,11 @@ class Listener {
     std::lock_guard<std::mutex> l(mutex_);
     return last_path_;
   }
+  /// First and last point of every non-empty path received, in arrival order.
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> path_ends() {
+    std::lock_guard<std::mutex> l(mutex_);
+    return ends_;
+  }
 
  private:
   rt::Strand strand_;
@@ -130,6 +138,7 @@ class Listener {
   std::map<uint64_t, Seen> first_status_;
   std::map<int64_t, std::vector<Eigen::Vector3d>> paths_;
   std::vector<Eigen::Vector3d> last_path_;
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> ends_;
   rt::Subscription<StatusMsg> status_;
   rt::Subscription<PathMsg> path_;
 };
@@ -141,13 +150,7 @@ class OdomSource {
       : pub_(context, rt::dds_topic_name("/odom"), rt::Qos::state()), position_(p) {
     thread_ = std::thread([this] {
       while (!stop_) {
-        if (enabled_) {
-          auto m = rt::make_message<nav_msgs_msg_dds__Odometry_>();
-          rt::fill_header(m->header, rt::Clock::wall_ns(), "odom");
-          rt::set_string(m->child_frame_id, "base_link");
-          rt::fill_pose(m->pose.pose, Eigen::Isometry3d(Eigen::Translation3d(position_)));
-          pub_.publish(m);
-        }
+        if (enabled_) publish_at(position_, rt::Clock::wall_ns());
         std::this_thread::sleep_for(std::chrono::milliseconds(50));
       }
     });
@@ -157,12 +160,51 @@ class OdomSource {
     thread_.join();
   }
   void set_enabled(bool e) { enabled_ = e; }
+  /// One extra sample with a chosen stamp (late, duplicate or replayed deliveries).
+  void publish_at(const Eigen::Vector3d& p, int64_t stamp_ns) {
+    auto m = rt::make_message<nav_msgs_msg_dds__Odometry_>();
+    rt::fill_header(m->header, stamp_ns, "odom");
+    rt::set_string(m->child_frame_id, "base_link");
+    rt::fill_pose(m->pose.pose, Eigen::Isometry3d(Eigen::Translation3d(p)));
+    pub_.publish(m);
+  }
 
  private:
   rt::Publisher<nav_msgs_msg_dds__Odometry_> pub_;
   Eigen::Vector3d position_;
   std::atomic<bool> enabled_{true}, stop_{false};
   std::thread thread_;
+};
+
+// The mapper's side: snapshots (transient-local, the planner gets the last one when it joins)
+// and deltas of a session.
+class MapSource {
+ public:
+  MapSource(rt::Context& context, const World& world)
+      : world_(world),
+        snapshot_pub_(context, rt::dds_topic_name("/map/snapshot"), rt::Qos::map()),
+        delta_pub_(context, rt::dds_topic_name("/map/delta"), rt::Qos::log()) {}
+  void snapshot(uint64_t session, uint64_t sequence) {
+    const octomap_mapper::OctreeSnapshot s = octomap_mapper::make_snapshot(world_.tree, sequence, false);
+    auto m = rt::make_message<kestrel_msg_dds__OctreeSnapshot_>();
+    octomap_mapper::fill_snapshot_msg(*m, s, session, rt::Clock::wall_ns());
+    snapshot_pub_.publish(m);
+  }
+  void delta(uint64_t session, uint64_t sequence, const std::vector<octomap_mapper::LeafRecord>& leaves,
+             int64_t stamp_ns) {
+    octomap_mapper::OctreeDelta d;
+    d.sequence = sequence;
+    d.resolution = kRes;
+    d.records = leaves;
+    auto m = rt::make_message<kestrel_msg_dds__OctreeDelta_>();
+    octomap_mapper::fill_delta_msg(*m, d, session, stamp_ns);
+    delta_pub_.publish(m);
+  }
+
+ private:
+  const World& world_;
+  rt::Publisher<kestrel_msg_dds__OctreeSnapshot_> snapshot_pub_;
+  rt::Publisher<kestrel_msg_dds__OctreeDelta_> delta_pub_;
 };
 
 void expect_clearance(const World& w, const std::vector<Eigen::Vector3d>& path, double tolerance,
@@ -184,16 +226,8 @@ TEST(PlannerComponent, PlansAroundAWallReplansOnDeltasAndReportsStaleAndBadInput
   World world;
   world.add_box({-2, -7, -0.2}, {12, 7, 0.0});
   world.add_box({5.0, -2.0, 0.0}, {5.4, 2.0, 6.0});
-  rt::Publisher<kestrel_msg_dds__OctreeSnapshot_> snapshot_pub(context, rt::dds_topic_name("/map/snapshot"),
-                                                                rt::Qos::map());
-  rt::Publisher<kestrel_msg_dds__OctreeDelta_> delta_pub(context, rt::dds_topic_name("/map/delta"), rt::Qos::log());
-  auto publish_snapshot = [&](uint64_t session, uint64_t sequence) {
-    const octomap_mapper::OctreeSnapshot s = octomap_mapper::make_snapshot(world.tree, sequence, false);
-    auto m = rt::make_message<kestrel_msg_dds__OctreeSnapshot_>();
-    octomap_mapper::fill_snapshot_msg(*m, s, session, rt::Clock::wall_ns());
-    snapshot_pub.publish(m);  // transient-local: the planner gets it when it joins
-  };
-  publish_snapshot(kSession, 1);
+  MapSource map(context, world);
+  map.snapshot(kSession, 1);
   Listener listener(context);
   const Eigen::Vector3d start(0, 0, 2.0), goal(10, 0, 2.0);
   OdomSource odom(context, start);
@@ -228,19 +262,8 @@ TEST(PlannerComponent, PlansAroundAWallReplansOnDeltasAndReportsStaleAndBadInput
   const double yc = crossing->y();
   const Eigen::Vector3d block_lo(4.6, yc - 1.0, 0.0), block_hi(5.8, yc + 1.0, 6.0);
   const auto records = world.add_box(block_lo, block_hi);
-  std::chrono::steady_clock::time_point delta_sent;
-  auto publish_delta = [&](uint64_t session, uint64_t sequence, const std::vector<octomap_mapper::LeafRecord>& leaves,
-                           int64_t stamp_ns) {
-    octomap_mapper::OctreeDelta d;
-    d.sequence = sequence;
-    d.resolution = kRes;
-    d.records = leaves;
-    auto m = rt::make_message<kestrel_msg_dds__OctreeDelta_>();
-    octomap_mapper::fill_delta_msg(*m, d, session, stamp_ns);
-    delta_pub.publish(m);
-  };
-  delta_sent = std::chrono::steady_clock::now();
-  publish_delta(kSession, 2, records, rt::Clock::wall_ns() + 3600'000'000'000LL);  // unique newest stamp
+  const auto delta_sent = std::chrono::steady_clock::now();
+  map.delta(kSession, 2, records, rt::Clock::wall_ns() + 3600'000'000'000LL);  // unique newest stamp
   ASSERT_TRUE(eventually(
       [&] {
         const Seen s = listener.last();
@@ -260,7 +283,7 @@ TEST(PlannerComponent, PlansAroundAWallReplansOnDeltasAndReportsStaleAndBadInput
 
   // 2b. A sequence gap (delta 4 after 2): INPUTS_STALE with an empty path until a snapshot; the
   // snapshot of a new session (the same world) brings PATH_VALID back on its sequence.
-  publish_delta(kSession, 4, {}, rt::Clock::wall_ns());
+  map.delta(kSession, 4, {}, rt::Clock::wall_ns());
   ASSERT_TRUE(eventually(
       [&] {
         const Seen s = listener.last();
@@ -270,7 +293,7 @@ TEST(PlannerComponent, PlansAroundAWallReplansOnDeltasAndReportsStaleAndBadInput
       20))
       << listener.last().detail;
   std::cout << "after a gap: " << listener.last().detail << "\n";
-  publish_snapshot(kSession + 1, 5);
+  map.snapshot(kSession + 1, 5);
   ASSERT_TRUE(eventually(
       [&] {
         const Seen s = listener.last();
@@ -315,6 +338,278 @@ TEST(PlannerComponent, PlansAroundAWallReplansOnDeltasAndReportsStaleAndBadInput
 
   kill(launcher.pid, SIGINT);
   EXPECT_EQ(wait_exit(launcher, 15), 0) << read_file(launcher.log_path);
+}
+
+// --- bad input: goals outside the map or in obstacles, old and duplicate stamps -----------------
+// Each case: a fresh `kestrel launch` of the planner, the wall world plus a solid block, odometry
+// at kStart, goals published by this process with stamps it chooses.
+constexpr double kSnapTol = 0.3;  // path end / start vs the cell centre used (a cell diagonal is 0.35)
+const Eigen::Vector3d kStart(0, 0, 2.0), kGoal(10, 0, 2.0);
+
+class PlannerBadInput : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = test_dir("planner-bad");
+    // stale_after_s 3: the stamp cases pause the odometry stream for a while without going stale;
+    // obstacle_hold_s 0: a freed cell would be free at once, so a wrongly applied delta shows.
+    write_file(dir_ + "/planner.yaml",
+               "processes:\n  - name: planner\n    components:\n      - type: dstar_planner\n"
+               "        name: planner\n"
+               "        parameters: {resolution: 0.2, safety_radius: 1.4, stale_after_s: 3.0, replan_period_s: 0.5,\n"
+               "                     max_goal_outside_m: 5.0, obstacle_hold_s: 0.0}\n");
+    world_.add_box({-2, -7, -0.2}, {12, 7, 0.0});
+    world_.add_box({5.0, -2.0, 0.0}, {5.4, 2.0, 6.0});
+    // A solid 3 m block: its centre is 2.9 m from the nearest free cell, beyond snap_radius 2.
+    world_.add_box(kBlockLo, kBlockHi);
+    map_ = std::make_unique<MapSource>(context_, world_);
+    map_->snapshot(kSession, 1);
+    listener_ = std::make_unique<Listener>(context_);
+    odom_ = std::make_unique<OdomSource>(context_, kStart);
+    launcher_ = spawn({kestrel_bin(), "launch", dir_ + "/planner.yaml"}, dir_ + "/launch.log");
+    ASSERT_TRUE(goal_pub_.wait_for_remote_subscribers(1, 30)) << read_file(launcher_.log_path);
+  }
+  void TearDown() override {
+    if (launcher_.pid <= 0) return;
+    EXPECT_EQ(kill(launcher_.pid, 0), 0) << "the planner process died";
+    kill(launcher_.pid, SIGINT);
+    EXPECT_EQ(wait_exit(launcher_, 15), 0) << read_file(launcher_.log_path);
+  }
+  void send_goal(const Eigen::Vector3d& g, int64_t stamp_ns) {
+    auto m = rt::make_message<geometry_msgs_msg_dds__PoseStamped_>();
+    rt::fill_header(m->header, stamp_ns, "map");
+    rt::fill_pose(m->pose, Eigen::Isometry3d(Eigen::Translation3d(g)));
+    goal_pub_.publish(m);
+  }
+  // Waits for a status satisfying `pred` whose path (same source stamp) arrived too.
+  ::testing::AssertionResult wait_status(const std::function<bool(const Seen&)>& pred, double timeout_s,
+                                         std::vector<Eigen::Vector3d>* path = nullptr) {
+    std::vector<Eigen::Vector3d> p;
+    if (eventually([&] { return pred(listener_->last()) && listener_->path_of_last(&p); }, timeout_s)) {
+      if (path) *path = p;
+      return ::testing::AssertionSuccess();
+    }
+    const Seen s = listener_->last();
+    return ::testing::AssertionFailure() << "last status " << int(s.status) << " '" << s.detail << "' map_sequence "
+                                         << s.map_sequence << "\n"
+                                         << read_file(launcher_.log_path);
+  }
+  static bool has(const Seen& s, const std::string& text) { return s.detail.find(text) != std::string::npos; }
+  // PATH_VALID to kGoal from `start`: the baseline every case starts from.
+  void expect_plan_from(const Eigen::Vector3d& start, std::vector<Eigen::Vector3d>* path) {
+    ASSERT_TRUE(wait_status(
+        [&](const Seen& s) {
+          std::vector<Eigen::Vector3d> p;
+          return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID && listener_->path_of_last(&p) &&
+                 !p.empty() && (p.front() - start).norm() < kSnapTol && (p.back() - kGoal).norm() < kSnapTol;
+        },
+        30, path));
+  }
+
+  const Eigen::Vector3d kBlockLo{8.5, -6.5, 0.0}, kBlockHi{11.5, -3.5, 3.0};
+  std::string dir_;
+  rt::Context context_;
+  World world_;
+  std::unique_ptr<MapSource> map_;
+  std::unique_ptr<Listener> listener_;
+  std::unique_ptr<OdomSource> odom_;
+  rt::Publisher<geometry_msgs_msg_dds__PoseStamped_> goal_pub_{context_, rt::dds_topic_name("/goal_pose"),
+                                                               rt::Qos::events()};
+  Child launcher_;
+};
+
+TEST_F(PlannerBadInput, GoalOutsideTheMapIsRejectedNamingGoalAndLimitAndALaterGoalPlans) {
+  send_goal(kGoal, rt::Clock::wall_ns());
+  std::vector<Eigen::Vector3d> path;
+  ASSERT_NO_FATAL_FAILURE(expect_plan_from(kStart, &path));
+  const size_t paths_before = listener_->path_ends().size();
+
+  // 18 m beyond the map's x extent (12 m), the limit is 5 m: rejected, the old goal dropped.
+  const Eigen::Vector3d far(30, 0, 2);
+  send_goal(far, rt::Clock::wall_ns());
+  ASSERT_TRUE(wait_status(
+      [&](const Seen& s) {
+        return s.status == kestrel_msg_PlannerStatus_Constants_NO_GOAL && has(s, "goal rejected") &&
+               listener_->last_path().empty();
+      },
+      20));
+  const Seen rejected = listener_->last();
+  EXPECT_TRUE(has(rejected, "(30, 0, 2) is 18 m outside the map")) << rejected.detail;
+  EXPECT_TRUE(has(rejected, "max_goal_outside_m 5")) << rejected.detail;
+  std::cout << "goal outside: " << rejected.detail << "\n";
+  const auto ends = listener_->path_ends();
+  for (size_t i = paths_before; i < ends.size(); ++i)
+    EXPECT_GT((ends[i].second - far).norm(), 10.0) << "a path towards the rejected goal was published";
+
+  // 3 m outside (within the limit): planned, the grid grows to cover it.
+  const Eigen::Vector3d near(15, 0, 2);
+  send_goal(near, rt::Clock::wall_ns());
+  ASSERT_TRUE(wait_status(
+      [&](const Seen& s) {
+        std::vector<Eigen::Vector3d> p;
+        return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID && listener_->path_of_last(&p) &&
+               !p.empty() && (p.back() - near).norm() < kSnapTol;
+      },
+      30, &path));
+  expect_clearance(world_, path, std::sqrt(3.0) / 2 * kRes + 1e-6, "path to a goal just outside the map");
+  EXPECT_FALSE(has(listener_->last(), "rejected")) << listener_->last().detail;
+}
+
+TEST_F(PlannerBadInput, GoalInsideAnObstacleSnapsToTheNearestFreeCellOrIsRefused) {
+  // Inside the 0.4 m wall: the nearest free cell (1.4 m clearance) is ~1.7 m away, within
+  // snap_radius 2 -> GOAL_IN_OBSTACLE with a path to that cell, which the status names.
+  const Eigen::Vector3d in_wall(5.2, 0, 3);
+  send_goal(in_wall, rt::Clock::wall_ns());
+  std::vector<Eigen::Vector3d> path;
+  ASSERT_TRUE(wait_status(
+      [&](const Seen& s) {
+        std::vector<Eigen::Vector3d> p;
+        return s.status == kestrel_msg_PlannerStatus_Constants_GOAL_IN_OBSTACLE && listener_->path_of_last(&p) &&
+               !p.empty();
+      },
+      30, &path));
+  const Seen snapped = listener_->last();
+  std::cout << "goal in the wall: " << snapped.detail << ", planned to (" << snapped.goal.transpose() << ")\n";
+  EXPECT_TRUE(has(snapped, "fallback to nearest free cell")) << snapped.detail;
+  EXPECT_GT((snapped.goal - in_wall).norm(), 1.4) << "the status must name the cell used, not the request";
+  EXPECT_LE((snapped.goal - in_wall).norm(), 2.0 + std::sqrt(3.0) / 2 * kRes) << "snap_radius from the goal cell";
+  EXPECT_GT(world_.clearance(snapped.goal), kRadius - 1e-6) << "the snapped goal (a cell centre) keeps the clearance";
+  EXPECT_LT((path.back() - snapped.goal).norm(), kSnapTol);
+  EXPECT_LT((path.front() - kStart).norm(), kSnapTol);
+  expect_clearance(world_, path, std::sqrt(3.0) / 2 * kRes + 1e-6, "path to the snapped goal");
+
+  // The centre of the solid block: no free cell within snap_radius -> refused, empty path.
+  const Eigen::Vector3d in_block = (kBlockLo + kBlockHi) / 2;
+  send_goal(in_block, rt::Clock::wall_ns());
+  ASSERT_TRUE(wait_status(
+      [&](const Seen& s) {
+        return s.status == kestrel_msg_PlannerStatus_Constants_GOAL_IN_OBSTACLE &&
+               (s.goal - in_block).norm() < 1e-6 && listener_->last_path().empty();
+      },
+      30));
+  std::cout << "goal in the block: " << listener_->last().detail << "\n";
+
+  // A free goal plans again.
+  send_goal(kGoal, rt::Clock::wall_ns());
+  ASSERT_NO_FATAL_FAILURE(expect_plan_from(kStart, &path));
+}
+
+TEST_F(PlannerBadInput, OldAndDuplicateOdometryStampsDoNotMoveTheStart) {
+  send_goal(kGoal, rt::Clock::wall_ns());
+  std::vector<Eigen::Vector3d> path;
+  ASSERT_NO_FATAL_FAILURE(expect_plan_from(kStart, &path));
+
+  // The stream pauses; its last pose is kStart at t. Then a pose 3 m away with the same stamp and
+  // one stamped 2 s earlier: both would be a "start moved" replan if taken.
+  const Eigen::Vector3d elsewhere(0, 3, 2);
+  odom_->set_enabled(false);
+  std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  const int64_t t = rt::Clock::wall_ns();
+  const size_t paths_before = listener_->path_ends().size();
+  odom_->publish_at(kStart, t);
+  odom_->publish_at(elsewhere, t);
+  odom_->publish_at(elsewhere, t - 2'000'000'000LL);
+  ASSERT_TRUE(wait_status(
+      [&](const Seen& s) {
+        return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID &&
+               has(s, "ignored: 2 odometry (stamp not newer)");
+      },
+      2.5, &path));
+  EXPECT_LT((path.front() - kStart).norm(), kSnapTol) << "the plan's start moved to an old pose";
+  const auto ends = listener_->path_ends();
+  for (size_t i = paths_before; i < ends.size(); ++i)
+    EXPECT_GT((ends[i].first - elsewhere).norm(), 1.0) << "a path was planned from the old or duplicate pose";
+  std::cout << "old/duplicate odometry: " << listener_->last().detail << "\n";
+
+  // No odometry for stale_after_s: INPUTS_STALE. A source that restarted with an older clock is
+  // then taken (holding forever on a stale stamp would be worse): the plan starts at its pose.
+  ASSERT_TRUE(wait_status(
+      [&](const Seen& s) { return s.status == kestrel_msg_PlannerStatus_Constants_INPUTS_STALE; }, 10));
+  odom_->publish_at(elsewhere, t - 10'000'000'000LL);
+  ASSERT_TRUE(wait_status(
+      [&](const Seen& s) {
+        std::vector<Eigen::Vector3d> p;
+        return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID && listener_->path_of_last(&p) &&
+               !p.empty() && (p.front() - elsewhere).norm() < kSnapTol;
+      },
+      2.5));
+  odom_->set_enabled(true);  // newer stamps: taken
+  ASSERT_NO_FATAL_FAILURE(expect_plan_from(kStart, &path));
+}
+
+TEST_F(PlannerBadInput, DuplicateDeltaIsDroppedAndAnOlderStampedDeltaIsAppliedInSequence) {
+  send_goal(kGoal, rt::Clock::wall_ns());
+  std::vector<Eigen::Vector3d> path;
+  ASSERT_NO_FATAL_FAILURE(expect_plan_from(kStart, &path));
+
+  // Delta 2 closes the side of the wall the path used.
+  const Eigen::Vector3d* crossing = &path.front();
+  for (const auto& p : path)
+    if (std::abs(p.x() - 5.2) < std::abs(crossing->x() - 5.2)) crossing = &p;
+  const double yc = crossing->y();
+  const auto block = world_.add_box({4.6, yc - 1.0, 0.0}, {5.8, yc + 1.0, 6.0});
+  const int64_t t = rt::Clock::wall_ns();
+  map_->delta(kSession, 2, block, t);
+  ASSERT_TRUE(wait_status(
+      [&](const Seen& s) { return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID && s.map_sequence == 2; },
+      30, &path));
+  expect_clearance(world_, path, std::sqrt(3.0) / 2 * kRes + 1e-6, "path after delta 2");
+  const int64_t source_2 = listener_->last().source_ns;
+
+  // A second delta 2 that says the opposite (the block is free). Applied, the short way through
+  // the block would be back; dropped, the grid keeps the block.
+  auto freed = block;
+  for (auto& r : freed) r.log_odds = -2.0f;
+  map_->delta(kSession, 2, freed, t);
+  // Delta 3, stamped 10 s before delta 2: next in sequence, so applied (a pillar away from the path).
+  const auto pillar = world_.add_box({1.0, -5.0, 0.0}, {1.4, -4.6, 4.0});
+  map_->delta(kSession, 3, pillar, t - 10'000'000'000LL);
+  ASSERT_TRUE(wait_status(
+      [&](const Seen& s) {
+        return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID && s.map_sequence == 3 &&
+               has(s, "ignored: 1 delta (duplicate sequence)");
+      },
+      30, &path));
+  std::cout << "duplicate delta: " << listener_->last().detail << "\n";
+  expect_clearance(world_, path, std::sqrt(3.0) / 2 * kRes + 1e-6, "path after the duplicate delta");
+  EXPECT_GE(listener_->last().source_ns, source_2) << "source_stamp went backwards with the older delta";
+  // Wait for a periodic replan, then check again: the grid, not only the first plan, kept the block.
+  const uint64_t replans = listener_->last().replans;
+  ASSERT_TRUE(wait_status([&](const Seen& s) { return s.replans > replans + 1; }, 10, &path));
+  expect_clearance(world_, path, std::sqrt(3.0) / 2 * kRes + 1e-6, "periodic replan after the duplicate delta");
+}
+
+TEST_F(PlannerBadInput, OldAndDuplicateGoalStampsDoNotReplaceTheNewestGoal) {
+  const int64_t t = rt::Clock::wall_ns();
+  send_goal(kGoal, t);
+  std::vector<Eigen::Vector3d> path;
+  ASSERT_NO_FATAL_FAILURE(expect_plan_from(kStart, &path));
+
+  // A goal stamped 5 s earlier (late delivery) and another with the current goal's stamp: ignored.
+  const Eigen::Vector3d late(10, 3, 2), same_stamp(9, -1, 4);
+  send_goal(late, t - 5'000'000'000LL);
+  send_goal(same_stamp, t);
+  ASSERT_TRUE(wait_status(
+      [&](const Seen& s) {
+        return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID &&
+               has(s, "ignored: 2 goal (stamp not newer)");
+      },
+      20, &path));
+  EXPECT_LT((listener_->last().goal - kGoal).norm(), 1e-6) << "the status names another goal";
+  EXPECT_LT((path.back() - kGoal).norm(), kSnapTol);
+  std::cout << "old/duplicate goals: " << listener_->last().detail << "\n";
+
+  // Unstamped goals (a mission's goal sequence publishes stamp 0) are always taken.
+  send_goal(late, 0);
+  ASSERT_TRUE(wait_status(
+      [&](const Seen& s) {
+        std::vector<Eigen::Vector3d> p;
+        return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID && (s.goal - late).norm() < 1e-6 &&
+               listener_->path_of_last(&p) && !p.empty() && (p.back() - late).norm() < kSnapTol;
+      },
+      20));
+  // A newer stamp is taken.
+  send_goal(kGoal, t + 1);
+  ASSERT_NO_FATAL_FAILURE(expect_plan_from(kStart, &path));
 }
 
 }  // namespace

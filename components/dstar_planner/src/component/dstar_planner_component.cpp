@@ -5,6 +5,11 @@
 // odom unless /tf carries map->odom), /goal_pose. Outputs: /planner/path (smoothed),
 // /planner/path_raw (grid path), /planner/status. Never a silent old path: every status that is
 // not a flyable plan goes out with an EMPTY path.
+//
+// Time order (docs/planning.md "Old and duplicate inputs"): odometry and goals carry header stamps,
+// deltas a sequence number. A sample that is not newer than the last one taken (stamp 0 = unstamped,
+// always taken) is ignored and counted in the status detail, so a late or replayed pose cannot move
+// the start backwards and a late goal cannot replace the operator's newer one.
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -59,6 +64,31 @@ std::string fmt(const Eigen::Vector3d& v) {
   os << '(' << v.x() << ", " << v.y() << ", " << v.z() << ')';
   return os.str();
 }
+
+std::string fmt(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+
+// Samples dropped because of their stamp or sequence; reported in every status detail once
+// non-zero (a permanent record: these mean a misbehaving publisher or network).
+struct IgnoredInputs {
+  uint64_t odometry = 0;  // stamp not newer than the last pose taken
+  uint64_t goals = 0;     // stamp older than the newest goal, or the same stamp with another position
+  uint64_t deltas = 0;    // a sequence number already applied or buffered
+  std::string summary() const {
+    std::string s;
+    auto add = [&](uint64_t n, const char* what) {
+      if (n == 0) return;
+      s += (s.empty() ? "ignored: " : ", ") + std::to_string(n) + " " + what;
+    };
+    add(odometry, "odometry (stamp not newer)");
+    add(goals, "goal (stamp not newer)");
+    add(deltas, "delta (duplicate sequence)");
+    return s;
+  }
+};
 
 class DStarPlannerComponent : public rt::Component {
  public:
@@ -146,6 +176,7 @@ class DStarPlannerComponent : public rt::Component {
     replica_ = std::move(replica);
     planner_ = std::move(planner);
     session_ = msg.session;
+    snapshot_sequence_ = s.sequence;
     waiting_reason_.clear();
     map_stamp_ns_ = rt::to_ns(msg.header.stamp);
     last_start_cell_.reset();
@@ -167,8 +198,21 @@ class DStarPlannerComponent : public rt::Component {
     if (synced() && msg.session != session_) {
       lost_sync("new map session " + std::to_string(msg.session));
     }
+    // The sequence number orders deltas; a second delivery of one (a replaying or duplicate
+    // writer) is dropped, the first copy stays, whatever the second one says. Deltas the snapshot
+    // already covers are expected (transient-local history on joining) and not counted.
+    const uint64_t seq = msg.sequence_number;
+    const bool applied = planner_ && msg.session == session_ && seq > snapshot_sequence_ && seq <= replica_.sequence();
+    if (applied || pending_.count(seq) > 0) {
+      ++ignored_.deltas;
+      KLOG_WARN(node_->name(), "ignored duplicate delta: session " << msg.session << " sequence " << seq
+                                                                  << (applied ? " (already applied)" : " (already buffered)"));
+      return;
+    }
+    // An older stamp on the next sequence is applied: the sequence is the mapper's order, and the
+    // grid's obstacle-hold clock never runs backwards (PlanningGrid::apply_changes).
     const int64_t stamp = rt::to_ns(msg.header.stamp);
-    pending_[msg.sequence_number] = {std::move(d), stamp};
+    pending_.emplace(seq, PendingDelta{std::move(d), stamp});
     while (pending_.size() > 1024) pending_.erase(pending_.begin());
     if (drain() > 0) replan("delta");
   }
@@ -224,9 +268,19 @@ class DStarPlannerComponent : public rt::Component {
 
   void on_odom(const OdomMsg& msg) {
     const Eigen::Isometry3d T_odom_base = rt::to_isometry(msg.pose.pose, "odom.pose.pose");
-    start_ = Eigen::Vector3d((T_map_odom_ * T_odom_base).translation());
-    odom_stamp_ns_ = rt::to_ns(msg.header.stamp);
+    const int64_t stamp = rt::to_ns(msg.header.stamp);
     const bool was_stale = odom_stale();
+    // While odometry flows, a pose not newer than the last one is a late or repeated delivery and
+    // would move the start backwards. Once it is stale the source may have restarted with a new
+    // clock: the next pose is taken whatever its stamp (the vehicle holds meanwhile).
+    if (!was_stale && stamp != 0 && stamp <= odom_stamp_ns_) {
+      if (++ignored_.odometry % 100 == 1)
+        KLOG_WARN(node_->name(), "ignored odometry stamped " << stamp << " ns, not newer than " << odom_stamp_ns_
+                                                             << " ns (" << ignored_.odometry << " so far)");
+      return;
+    }
+    start_ = Eigen::Vector3d((T_map_odom_ * T_odom_base).translation());
+    odom_stamp_ns_ = stamp;
     last_odom_s_ = now_s();
     if (was_stale) {
       replan("odometry back");
@@ -241,6 +295,18 @@ class DStarPlannerComponent : public rt::Component {
 
   void on_goal(const GoalMsg& msg) {
     const std::string frame = rt::get_string(msg.header.frame_id);
+    const int64_t stamp = rt::to_ns(msg.header.stamp);
+    // The newest stamped goal is the operator's intent, also when it was rejected: an older one
+    // arriving late must not replace it. The same stamp again is a second delivery of that goal.
+    // Unstamped goals (stamp 0, e.g. a mission's goal sequence) are always taken.
+    if (stamp != 0 && stamp <= newest_goal_stamp_ns_) {
+      ++ignored_.goals;
+      KLOG_WARN(node_->name(), "ignored goal stamped " << stamp << " ns: the newest goal is stamped "
+                                                       << newest_goal_stamp_ns_ << " ns");
+      replan("goal ignored");  // the operator sees the count and that the current goal stands
+      return;
+    }
+    if (stamp != 0) newest_goal_stamp_ns_ = stamp;
     const Eigen::Isometry3d T = rt::to_isometry(msg.pose, "goal_pose.pose");
     Eigen::Vector3d g = T.translation();
     if (frame == "odom") {
@@ -256,11 +322,11 @@ class DStarPlannerComponent : public rt::Component {
       const double outside = (g.cwiseMax(lo).cwiseMin(hi) - g).norm();
       if (replica_.tree()->size() > 0 && outside > max_goal_outside_m_)
         throw InputError("goal_pose", "pose.position",
-                         fmt(g) + " is " + std::to_string(outside) + " m outside the map (max_goal_outside_m " +
-                             std::to_string(max_goal_outside_m_) + ")");
+                         fmt(g) + " is " + fmt(outside) + " m outside the map bounds " + fmt(lo) + " - " + fmt(hi) +
+                             " (max_goal_outside_m " + fmt(max_goal_outside_m_) + ")");
     }
     goal_ = g;
-    goal_stamp_ns_ = rt::to_ns(msg.header.stamp);
+    goal_stamp_ns_ = stamp;
     rejected_.clear();
     KLOG_INFO(node_->name(), "new goal " << fmt(g));
     replan("goal");
@@ -320,7 +386,9 @@ class DStarPlannerComponent : public rt::Component {
 
   // Publishes path, raw path and status together. `r` == nullptr (or a result without a path):
   // empty paths — a consumer never sees an old path next to a non-flyable status.
-  void publish_status(uint8_t code, const std::string& detail, const PlanResult* r) {
+  void publish_status(uint8_t code, std::string detail, const PlanResult* r) {
+    const std::string ignored = ignored_.summary();
+    if (!ignored.empty()) detail += "; " + ignored;
     const bool with_path = r && r->has_path();
     const int64_t source = std::max({map_stamp_ns_, odom_stamp_ns_, goal_stamp_ns_});
     auto path = rt::make_message<PathMsg>();
@@ -365,6 +433,7 @@ class DStarPlannerComponent : public rt::Component {
   octomap_mapper::MapReplica replica_;
   std::unique_ptr<Planner> planner_;
   uint64_t session_ = 0, pending_session_ = 0, snapshots_ = 0, replans_ = 0;
+  uint64_t snapshot_sequence_ = 0;  // the map state the loaded snapshot covers
   std::map<uint64_t, PendingDelta> pending_;
   std::string waiting_reason_;  // non-empty: the replica lost sync and waits for a snapshot
 
@@ -373,6 +442,8 @@ class DStarPlannerComponent : public rt::Component {
   std::optional<Index3> last_start_cell_;
   double last_odom_s_ = 0, last_plan_s_ = 0;
   int64_t map_stamp_ns_ = 0, odom_stamp_ns_ = 0, goal_stamp_ns_ = 0;
+  int64_t newest_goal_stamp_ns_ = 0;  // of any stamped goal received, taken or rejected
+  IgnoredInputs ignored_;
   std::string rejected_;
   bool stale_seen_ = true;
   uint8_t last_code_ = 255;
