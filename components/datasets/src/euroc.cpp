@@ -36,7 +36,9 @@ std::string trim(const std::string& s) {
 }
 
 // One camera's data.csv: rows in file order; malformed rows become problems placed after
-// the last good time stamp before them.
+// the last good time stamp before them. The time stamp, not the file order, orders the frames: a
+// row earlier than one above it is delivered at its time and reported as a note; a repeated
+// stamp is a problem (which of the two images is that frame cannot be known; the first is kept).
 struct CsvRow {
   int64_t t_ns;
   std::string file;
@@ -47,6 +49,7 @@ struct CameraIndex {
   std::string data_dir;
   std::vector<CsvRow> rows;  // sorted by time after load
   std::vector<std::pair<int64_t, InputError>> problems;
+  std::vector<std::string> notes;
 };
 
 CameraIndex load_camera_csv(const std::string& cam_dir) {
@@ -88,6 +91,10 @@ CameraIndex load_camera_csv(const std::string& cam_dir) {
       fail("timestamp", "duplicate time stamp " + stamp);
       continue;
     }
+    if (t < last_good)
+      index.notes.push_back(index.csv_path + ":" + std::to_string(lineno) + ": timestamp " + stamp +
+                            " is earlier than a row above it (" + std::to_string(last_good) +
+                            "): delivered in time order");
     index.rows.push_back({t, file, lineno});
     last_good = std::max<int64_t>(last_good, t);
   }
@@ -250,13 +257,15 @@ EurocSource::EurocSource(const std::string& dir, const EurocOptions& options)
   SourceStats& st = stream.stats;
   st.left_rows = cam0.rows.size();
   st.right_rows = cam1.rows.size();
-  for (const CameraIndex* cam : {&cam0, &cam1})
+  for (const CameraIndex* cam : {&cam0, &cam1}) {
     for (const auto& [t_after, problem] : cam->problems) {
       FrameEntry e;
       e.t_ns = t_after;
       e.problem = problem;
       stream.entries.push_back(std::move(e));
     }
+    st.notes.insert(st.notes.end(), cam->notes.begin(), cam->notes.end());
+  }
   std::vector<int64_t> t0, t1;
   for (const auto& r : cam0.rows) t0.push_back(r.t_ns);
   for (const auto& r : cam1.rows) t1.push_back(r.t_ns);

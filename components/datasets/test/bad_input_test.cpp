@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <regex>
+#include <set>
 
 #include "kestrel/datasets/euroc.h"
 #include "test_util.h"
@@ -21,6 +22,8 @@ constexpr size_t kFrames = 5;
 struct StreamRun {
   size_t delivered = 0;
   std::vector<int64_t> sequences;
+  std::vector<int64_t> stamps;
+  std::vector<cv::Mat> lefts;
   SourceStats stats;
   std::optional<InputError> error;
 };
@@ -33,6 +36,8 @@ StreamRun run_all(const std::string& dir, ErrorPolicy policy) {
   while (auto s = source.next()) {
     ++r.delivered;
     r.sequences.push_back(s->sequence);
+    r.stamps.push_back(s->t_ns);
+    r.lefts.push_back(s->left.clone());
   }
   EXPECT_FALSE(source.next());
   r.stats = source.stats();
@@ -48,6 +53,17 @@ class EurocBadInput : public ::testing::Test {
   }
   std::string image(const char* cam, size_t index) const { return testing::euroc_image(tmp_.path(), cam, index); }
   std::string yaml(const char* cam) const { return tmp_ / (std::string("mav0/") + cam + "/sensor.yaml"); }
+  // data.csv of `cam` without its header: row i of the copy is rows()[i].
+  std::vector<std::string> rows(const char* cam) const {
+    auto lines = testing::read_lines(tmp_ / (std::string("mav0/") + cam + "/data.csv"));
+    lines.erase(lines.begin());
+    return lines;
+  }
+  void write_rows(const char* cam, const std::vector<std::string>& rows) {
+    std::string text = "#timestamp [ns],filename\n";
+    for (const auto& r : rows) text += r + "\n";
+    testing::write_file(tmp_ / (std::string("mav0/") + cam + "/data.csv"), text);
+  }
   void replace_in(const std::string& path, const std::string& pattern, const std::string& by) {
     const std::string text = testing::read_file(path);
     const std::string out = std::regex_replace(text, std::regex(pattern), by);
@@ -142,6 +158,56 @@ TEST_F(EurocBadInput, MalformedDataCsvRows) {
   EXPECT_EQ(stop.delivered, 3u);  // the rows before the bad line
   ASSERT_TRUE(stop.error);
   EXPECT_EQ(stop.error->line(), 5);
+}
+
+// A row written twice (the same stamp and image): a per-frame problem naming the file and line of
+// the repeat; the first row is the frame, so skip delivers every frame once and stop ends there.
+TEST_F(EurocBadInput, DuplicateTimeStampInDataCsv) {
+  auto cam0 = rows("cam0");
+  cam0.insert(cam0.begin() + 3, cam0[2]);  // file line 5 repeats line 4 (row 2)
+  write_rows("cam0", cam0);
+  const int64_t t2 = std::stoll(cam0[2].substr(0, cam0[2].find(',')));
+  const StreamRun skip = run_all(tmp_.path(), ErrorPolicy::kSkip);
+  EXPECT_EQ(skip.delivered, kFrames);
+  ASSERT_EQ(skip.stats.problems.size(), 1u);
+  EXPECT_NE(skip.stats.problems[0].find("cam0/data.csv:5: timestamp: duplicate time stamp " + std::to_string(t2)),
+            std::string::npos)
+      << skip.stats.problems[0];
+  EXPECT_EQ(std::set<int64_t>(skip.stamps.begin(), skip.stamps.end()).size(), kFrames) << "a frame delivered twice";
+  const StreamRun stop = run_all(tmp_.path(), ErrorPolicy::kStop);
+  EXPECT_EQ(stop.delivered, 3u);  // rows 0..2, then the repeat
+  ASSERT_TRUE(stop.error);
+  EXPECT_NE(stop.error->source().find("cam0/data.csv"), std::string::npos) << stop.error->what();
+  EXPECT_EQ(stop.error->field(), "timestamp");
+  EXPECT_EQ(stop.error->line(), 5);
+}
+
+// Rows out of time order (rows 1 and 2 swapped in both cameras): the time stamp orders the
+// frames, each stays paired with its own images, and a note names the file and line.
+TEST_F(EurocBadInput, OutOfOrderTimeStampsInDataCsvAreDeliveredInTimeOrderWithANote) {
+  const StreamRun clean = run_all(tmp_.path(), ErrorPolicy::kStop);
+  ASSERT_EQ(clean.delivered, kFrames);
+  for (const char* cam : {"cam0", "cam1"}) {
+    auto r = rows(cam);
+    std::swap(r[1], r[2]);
+    write_rows(cam, r);
+  }
+  for (ErrorPolicy policy : {ErrorPolicy::kSkip, ErrorPolicy::kStop}) {
+    const StreamRun run = run_all(tmp_.path(), policy);
+    EXPECT_EQ(run.delivered, kFrames);
+    EXPECT_FALSE(run.error);
+    EXPECT_TRUE(run.stats.problems.empty());
+    ASSERT_EQ(run.stamps, clean.stamps) << "frames not in time order";
+    for (size_t i = 0; i < run.lefts.size(); ++i)
+      EXPECT_EQ(cv::norm(run.lefts[i], clean.lefts[i], cv::NORM_INF), 0.0) << "frame " << i << " has another image";
+    int notes = 0;
+    for (const auto& n : run.stats.notes) {
+      if (n.find("data.csv:4: timestamp") == std::string::npos) continue;
+      EXPECT_NE(n.find("earlier than a row above it"), std::string::npos) << n;
+      ++notes;
+    }
+    EXPECT_EQ(notes, 2) << "one note per camera (line 4 = the swapped row 1)";
+  }
 }
 
 TEST_F(EurocBadInput, MissingDataCsvThrowsAtOpen) {
