@@ -207,6 +207,12 @@ double percentile(std::vector<double> v, double q) {
 
 }  // namespace
 
+std::vector<Eigen::Vector3d> MissionSpec::targets() const {
+  std::vector<Eigen::Vector3d> points = via;
+  points.push_back(goal);
+  return points;
+}
+
 MissionSpec MissionSpec::load(const std::string& path) {
   const Parameters p = Parameters::from_file(path);
   MissionSpec s;
@@ -1213,13 +1219,11 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
   ro.max_range = 60.0;
   sim::StereoRenderer renderer(world, calib, ro);
 
-  std::vector<Eigen::Vector3d> goals = spec.via;
-  goals.push_back(spec.goal);
   result.optimal_length_m = optimal_path_length(world, spec);
 
   const Eigen::Isometry3d T_map_start =
       Eigen::Translation3d(spec.start) * Eigen::AngleAxisd(spec.start_yaw, Eigen::Vector3d::UnitZ());
-  Pipeline pipeline(spec, world, calib, T_map_start, goals, options.realtime);
+  Pipeline pipeline(spec, world, calib, T_map_start, spec.targets(), options.realtime);
   Scorer scorer(world, spec);
   if (options.realtime) run_realtime(spec, options, renderer, pipeline, scorer, result);
   else run_lockstep(spec, options, renderer, pipeline, scorer, result);
@@ -1242,12 +1246,10 @@ MissionResult run_mission(const MissionSpec& spec, const RunOptions& options) {
 }
 
 GoalSequence make_goal_sequence(const MissionSpec& spec) {
-  std::vector<Eigen::Vector3d> targets = spec.via;
-  targets.push_back(spec.goal);
   GoalSequenceOptions o;
   o.tolerance_m = spec.goal_tolerance_m;
   o.no_progress_timeout_s = spec.no_progress_timeout_s;
-  return GoalSequence(targets, o);
+  return GoalSequence(spec.targets(), o);
 }
 
 std::string judge(const MissionSpec& spec, const MissionResult& r, const Eigen::Vector3d& final_true_position) {
@@ -1271,9 +1273,7 @@ std::string judge(const MissionSpec& spec, const MissionResult& r, const Eigen::
 }
 
 double optimal_path_length(const sim::World& world, const MissionSpec& spec) {
-  std::vector<Eigen::Vector3d> goals = spec.via;
-  goals.push_back(spec.goal);
-  return optimal_length(world, spec, goals);
+  return optimal_length(world, spec, spec.targets());
 }
 
 }  // namespace kestrel::mission

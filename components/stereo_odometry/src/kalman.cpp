@@ -32,7 +32,11 @@ void ConstantAccelerationKalman::predict(double dt) {
   }
 }
 
-void ConstantAccelerationKalman::update(const Vector6& z, const Vector6& variance) {
+void ConstantAccelerationKalman::update(const Vector6& z, const Vector6& variance) { update_mean(z, variance, 0.0); }
+
+void ConstantAccelerationKalman::update_mean(const Vector6& z, const Vector6& variance, double span_s) {
+  if (!(span_s >= 0)) throw std::invalid_argument("Kalman update: span must be >= 0");
+  const double h = -0.5 * span_s;  // measurement row H = [1 h]
   for (int k = 0; k < 6; ++k) {
     if (!(variance[k] > 0)) throw std::invalid_argument("Kalman update: variance must be > 0");
     if (!initialized_) {
@@ -42,19 +46,23 @@ void ConstantAccelerationKalman::update(const Vector6& z, const Vector6& varianc
       continue;
     }
     const double pvv = P_(k, 0), pva = P_(k, 1), paa = P_(k, 3);
-    const double s = pvv + variance[k];
-    const double kv = pvv / s, ka = pva / s;
-    const double innovation = z[k] - x_(k, 0);
+    const double hp_v = pvv + h * pva, hp_a = pva + h * paa;  // H P
+    const double s = hp_v + h * hp_a + variance[k];            // H P H^T + r
+    const double kv = hp_v / s, ka = hp_a / s;
+    const double innovation = z[k] - (x_(k, 0) + h * x_(k, 1));
     x_(k, 0) += kv * innovation;
     x_(k, 1) += ka * innovation;
-    // P <- (I - K H) P with H = [1 0]
-    const double nvv = (1 - kv) * pvv, nva = (1 - kv) * pva, naa = paa - ka * pva;
+    // P <- P - K (H P)
+    const double nvv = pvv - kv * hp_v, nva = pva - kv * hp_a, naa = paa - ka * hp_a;
     P_.row(k) << nvv, nva, nva, naa;
   }
   initialized_ = true;
 }
 
 ConstantAccelerationKalman::Vector6 ConstantAccelerationKalman::velocity() const { return x_.col(0); }
+ConstantAccelerationKalman::Vector6 ConstantAccelerationKalman::mean_velocity_over_last(double span_s) const {
+  return x_.col(0) - 0.5 * span_s * x_.col(1);
+}
 ConstantAccelerationKalman::Vector6 ConstantAccelerationKalman::acceleration() const { return x_.col(1); }
 ConstantAccelerationKalman::Vector6 ConstantAccelerationKalman::velocity_variance() const { return P_.col(0); }
 

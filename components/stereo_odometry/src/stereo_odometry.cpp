@@ -383,7 +383,8 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
           is_previous ? Eigen::Isometry3d::Identity() : Eigen::Isometry3d(src.T_odom_base.inverse() * previous_->T_odom_base);
       const Eigen::Isometry3d no_motion = is_previous ? Eigen::Isometry3d::Identity() : camera_motion(T_src_prev);
       // The lost frames hold the source's pose, so the prediction spans the whole gap.
-      const Eigen::Isometry3d D_src = is_recovery ? exp_twist(kalman_.velocity(), t - src.t) : D_pred;
+      const Eigen::Isometry3d D_src =
+          is_recovery ? exp_twist(kalman_.mean_velocity_over_last(t - src.t), t - src.t) : D_pred;
       const Eigen::Isometry3d prior = have_prediction ? camera_motion(T_src_prev * D_src) : no_motion;
       Attempt a;
       const size_t num_corr = track_with_retry(*frame, src, prior, no_motion, radius, &a.pairs, &a.est, &r);
@@ -478,7 +479,10 @@ OdometryResult StereoOdometry::process(double t, const cv::Mat& left_in, const c
     z.head<3>() = D_filter.translation() / dt_filter;
     z.tail<3>() = rotation_vector(D_filter.linear()) / dt_filter;
     const Vector6d var = r.delta_covariance.diagonal() / (dt_filter * dt_filter);
-    kalman_.update(z, var.cwiseMax(1e-8));
+    // A frame-to-frame motion is fused as the current velocity, as in the thesis; across a gap
+    // the lag of the mean (a * gap / 2) is no longer small.
+    if (r.recovered) kalman_.update_mean(z, var.cwiseMax(1e-8), dt_filter);
+    else kalman_.update(z, var.cwiseMax(1e-8));
     for (size_t k = 0; k < pairs.size(); ++k)
       if (est.inliers[k]) frame->track_ids[pairs[k].second] = source->track_ids[pairs[k].first];
     r.status = lost_ && !r.recovered ? TrackingStatus::kReset : TrackingStatus::kOk;

@@ -60,3 +60,29 @@ TEST(Kalman, ResetAndBadInput) {
   bad.linear_jerk = 0;
   EXPECT_THROW(so::ConstantAccelerationKalman{bad}, std::invalid_argument);
 }
+
+// A motion measured across lost frames gives the mean velocity over the gap. Fused as the
+// current velocity it lags by a * gap / 2 while accelerating; update_mean() models the mean.
+TEST(Kalman, MeanVelocityOverAGapDoesNotLag) {
+  const double a = 2.0, dt = 0.05, gap = 0.4;
+  auto tracked = [&] {
+    so::ConstantAccelerationKalman kf;
+    for (int k = 0; k < 100; ++k) {
+      kf.predict(dt);
+      kf.update(V6::Constant(a * k * dt), V6::Constant(1e-4));
+    }
+    for (int k = 0; k < 8; ++k) kf.predict(dt);  // the lost frames: predictions only
+    return kf;
+  };
+  const double t = 99 * dt + gap;
+  const V6 mean_over_gap = V6::Constant(a * (t - gap / 2));
+  EXPECT_NEAR(tracked().mean_velocity_over_last(gap)[0], mean_over_gap[0], 0.02) << "prior: mean of the gap";
+
+  so::ConstantAccelerationKalman as_mean = tracked(), as_current = tracked();
+  as_mean.update_mean(mean_over_gap, V6::Constant(1e-4), gap);
+  as_current.update(mean_over_gap, V6::Constant(1e-4));
+  EXPECT_NEAR(as_mean.velocity()[0], a * t, 0.02);
+  EXPECT_NEAR(as_mean.acceleration()[0], a, 0.1);
+  EXPECT_GT(std::abs(as_current.velocity()[0] - a * t), 0.2) << "the lag update_mean removes";
+  EXPECT_THROW(as_mean.update_mean(V6::Zero(), V6::Constant(1e-4), -0.1), std::invalid_argument);
+}

@@ -96,6 +96,9 @@ struct MissionSpec {
   RealtimeSettings realtime;
   PassCriteria pass;
 
+  /// The points flown in order: every via point, then the goal (map, m).
+  std::vector<Eigen::Vector3d> targets() const;
+
   /// Throws kestrel::InputError naming the file, line and key.
   static MissionSpec load(const std::string& path);
 };

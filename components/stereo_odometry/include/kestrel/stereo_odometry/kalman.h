@@ -28,8 +28,15 @@ class ConstantAccelerationKalman {
   void predict(double dt);
   /// Fuses a velocity measurement with per-axis variance.
   void update(const Vector6& measured_velocity, const Vector6& variance);
+  /// Fuses the mean velocity over the last `span_s` seconds (a motion measured across lost
+  /// frames): under constant acceleration that mean is v - a span/2, not v, so fusing it as
+  /// update() would lag the velocity by a span/2.
+  void update_mean(const Vector6& mean_velocity, const Vector6& variance, double span_s);
 
   Vector6 velocity() const;
+  /// The mean velocity over the last `span_s` seconds, v - a span/2: the motion prior across a
+  /// gap, once predict() has reached its end.
+  Vector6 mean_velocity_over_last(double span_s) const;
   Vector6 acceleration() const;
   Vector6 velocity_variance() const;
   bool initialized() const { return initialized_; }
