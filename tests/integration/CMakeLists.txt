@@ -122,6 +122,8 @@ if(TARGET kestrel_mission_component AND TARGET kestrel_dstar_planner_component A
                DEPS kestrel_mission_test_util kestrel_rt kestrel_rt_convert TIMEOUT 1200 LABELS long)
   kestrel_test(mission_netns_test SOURCES mission_netns_test.cpp DEPS kestrel_mission_test_util
                TIMEOUT 1200 LABELS long)
+  # Without root or iproute2 its one case skips: report that as skipped, not as a pass.
+  set_tests_properties(mission_netns_test PROPERTIES SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
   add_dependencies(mission_compose_test kestrel)
   add_dependencies(mission_faults_test kestrel)
   add_dependencies(mission_netns_test kestrel)

@@ -1,10 +1,12 @@
 // Faults during the multi-process DDS mission (config/mission_multi_process.yaml, ci_iron_tank,
 // lockstep), one run:
-//  1. SIGKILL of the mapper process mid-mission: the supervisor restarts it, the mapper continues
-//     from its last atomic autosave, the planner resynchronises on the new session's snapshot and
-//     replans, and meanwhile the vehicle is commanded to hover (zero /cmd_vel), never an old path.
+//  1. SIGKILL of the mapper process mid-mission: the supervisor restarts it (after a 4 s back-off,
+//     so the outage outlasts the vehicle's 3 s plan timeout), the mapper continues from its last
+//     atomic autosave, the planner resynchronises on the new session's snapshot and replans, and
+//     meanwhile the vehicle's watchdog commands hover steps (zero /cmd_vel), never an old path.
 //  2. SIGSTOP of the planner process (4 s): the supervisor reports the stalled component from its
-//     missing heartbeat; after SIGCONT the heartbeat is reported back and the flight resumes.
+//     missing heartbeat within 1 s, in its log and its /kestrel/stats status; after SIGCONT the
+//     heartbeat is reported back and the flight resumes.
 // The mission must still pass. Measured intervals are printed (wall clock, loaded machine).
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -17,6 +19,7 @@
 
 #include "kestrel/rt/context.h"
 #include "kestrel/rt/convert.h"
+#include "kestrel/rt/msgs.h"
 #include "kestrel/rt/subscription.h"
 #include "mission_util.h"
 #include "process_util.h"
@@ -26,6 +29,7 @@ namespace {
 
 using PoseMsg = geometry_msgs_msg_dds__PoseStamped_;
 using TwistMsg = geometry_msgs_msg_dds__TwistStamped_;
+using StatsMsg = kestrel_msg_dds__ComponentStats_;
 
 // What the vehicle does, seen over DDS: its poses and its commands, with arrival times.
 struct VehicleWatch {
@@ -34,8 +38,10 @@ struct VehicleWatch {
   std::mutex mutex;
   std::vector<std::pair<double, Eigen::Vector3d>> poses;
   std::vector<std::pair<double, double>> commands;  // (arrival, |v|)
+  std::vector<std::pair<double, std::string>> supervisor_statuses;  // (arrival, status)
   std::unique_ptr<rt::Subscription<PoseMsg>> pose_sub;
   std::unique_ptr<rt::Subscription<TwistMsg>> cmd_sub;
+  std::unique_ptr<rt::Subscription<StatsMsg>> stats_sub;
 
   VehicleWatch() {
     pose_sub = std::make_unique<rt::Subscription<PoseMsg>>(
@@ -49,8 +55,22 @@ struct VehicleWatch {
           const Eigen::Vector3d v(m->twist.linear.x, m->twist.linear.y, m->twist.linear.z);
           commands.emplace_back(wall_s(), v.norm());
         });
+    stats_sub = std::make_unique<rt::Subscription<StatsMsg>>(
+        context, "rt/kestrel/stats", rt::Qos::keep_all(), &strand, [this](const rt::MessagePtr<StatsMsg>& m) {
+          if (rt::get_string(m->component) != "supervisor") return;
+          std::lock_guard<std::mutex> lock(mutex);
+          supervisor_statuses.emplace_back(wall_s(), rt::get_string(m->status));
+        });
     pose_sub->base().set_enabled(true);
     cmd_sub->base().set_enabled(true);
+    stats_sub->base().set_enabled(true);
+  }
+  // First supervisor status after t that contains `text` (-1: none).
+  double supervisor_said_after(double t, const std::string& text) {
+    std::lock_guard<std::mutex> lock(mutex);
+    for (const auto& [at, status] : supervisor_statuses)
+      if (at > t && status.find(text) != std::string::npos) return at;
+    return -1;
   }
   size_t pose_count() {
     std::lock_guard<std::mutex> lock(mutex);
@@ -93,7 +113,9 @@ TEST(MissionFaults, MapperKillAndPlannerStallDuringTheMission) {
       {{"publish_octomap_full: false, match_timeout_s: 10}",
         "publish_octomap_full: false, match_timeout_s: 10, autosave_path: " + autosave +
             ", autosave_period_s: 0.3, load_path: " + autosave + "}"},
-       {"plan_timeout_s: 10", "plan_timeout_s: 3"}});
+       {"plan_timeout_s: 10", "plan_timeout_s: 3"},
+       {"name: mapping\n    restart: on-failure\n    restart_backoff_s: 0.2",
+        "name: mapping\n    restart: on-failure\n    restart_backoff_s: 4.0"}});
   std::filesystem::create_directories(out);
   VehicleWatch watch;
   Child c = spawn({kestrel_bin(), "launch", launch}, dir + "/launch.log");
@@ -119,8 +141,10 @@ TEST(MissionFaults, MapperKillAndPlannerStallDuringTheMission) {
   std::printf("[ SIGKILL mapper ] restarted after %.2f s, autosave loaded after %.2f s, planner resynced "
               "after %.2f s, vehicle moving again after %.2f s; %d commands meanwhile, max %.3f m/s\n",
               t_restart - t_kill, t_loaded - t_kill, t_snapshot - t_kill, t_resume - t_kill, n_kill, max_v_kill);
-  // In lockstep a vehicle waiting for a plan does not step at all (sim time stops); a wait longer
-  // than plan_timeout_s is a zero-command hover step. Either way: no non-zero command.
+  // In lockstep a vehicle waiting for a plan does not step (sim time stops); a wait longer than
+  // plan_timeout_s is a zero-command hover step. The 4 s back-off makes the outage outlast the
+  // 3 s timeout, so the watchdog must have commanded hover, and nothing else.
+  EXPECT_GE(n_kill, 1) << "the watchdog never commanded a hover step during the outage";
   EXPECT_EQ(max_v_kill, 0.0) << "the vehicle flew during the outage";
 
   // --- 2. SIGSTOP the planner for 4 s (> the vehicle's 3 s plan timeout) -----------------------------------------------------------
@@ -138,10 +162,13 @@ TEST(MissionFaults, MapperKillAndPlannerStallDuringTheMission) {
   ASSERT_EQ(kill(planner, SIGCONT), 0);
   const double t_back = wait_for_log(c.log_path, "heartbeat back: component 'dstar_planner'", 10, log_before_stop);
   const auto [max_v_stop, n_stop] = watch.max_command(t_stop + 0.05, t_cont);
-  std::printf("[ SIGSTOP planner ] stall reported after %.2f s, heartbeat back %.2f s after SIGCONT; "
-              "%d commands while stopped, max %.3f m/s\n",
-              t_detect - t_stop, t_back - t_cont, n_stop, max_v_stop);
-  EXPECT_GT(t_detect, 0) << read_file(c.log_path).substr(log_before_stop);
+  const double t_status = watch.supervisor_said_after(t_stop, "stalled: dstar_planner (planning)");
+  std::printf("[ SIGSTOP planner ] stall logged after %.2f s and in the supervisor's status after %.2f s, "
+              "heartbeat back %.2f s after SIGCONT; %d commands while stopped, max %.3f m/s\n",
+              t_detect - t_stop, t_status - t_stop, t_back - t_cont, n_stop, max_v_stop);
+  ASSERT_GT(t_detect, 0) << read_file(c.log_path).substr(log_before_stop);
+  EXPECT_LT(t_detect - t_stop, 1.0) << "the stall must be detected within 1 s (heartbeat_timeout_s 0.75)";
+  EXPECT_GT(t_status, 0) << "the supervisor's /kestrel/stats status never named the stalled planner";
   EXPECT_GT(t_back, 0);
   EXPECT_EQ(max_v_stop, 0.0) << "the vehicle flew on an old plan while the planner was stopped";
 
@@ -151,7 +178,7 @@ TEST(MissionFaults, MapperKillAndPlannerStallDuringTheMission) {
   std::printf("%s\n", r.dump().substr(0, 3000).c_str());
   EXPECT_TRUE(r.value("reached_goal", false));
   EXPECT_TRUE(r.value("passed", false)) << r.value("failure", std::string("?"));
-  EXPECT_GE(r.value("stale_steps", 0), 1);  // the 4 s stop outlasts the 3 s plan timeout
+  EXPECT_GE(r.value("stale_steps", 0), 2);  // the mapper outage and the 4 s stop each outlast the 3 s plan timeout
   EXPECT_GE(n_stop, 1);
 }
 

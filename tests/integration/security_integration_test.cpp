@@ -1,6 +1,7 @@
 // DDS-Security end to end: `kestrel security init` makes the key store, a real `kestrel launch`
 // process runs on the `onboard` identity, and separate `kestrel` processes try to read and to
-// command it with no identity, the ground-viewer identity and the ground-operator identity.
+// command it with no identity, an identity from another CA, the ground-viewer identity with
+// forged permissions, the ground-viewer identity and the ground-operator identity.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <unistd.h>
@@ -71,6 +72,49 @@ TEST_F(SecureDomain, ParticipantWithoutIdentityCanNeitherReadNorInjectAGoal) {
   EXPECT_FALSE(contains(read_file(onboard_.log_path), "new goal")) << read_file(onboard_.log_path);
 }
 
+// A key store made by someone else's `kestrel security init`: a valid certificate and signed
+// permissions, but from a CA the vehicle does not trust. Authentication fails in the handshake.
+TEST_F(SecureDomain, IdentityFromAnotherCaCanNeitherReadNorInjectAGoal) {
+  std::string out;
+  ASSERT_EQ(run({kestrel_bin(), "security", "init", dir_ + "/foreign", "--base", "config/cyclonedds/loopback.xml"},
+                &out, 60),
+            0)
+      << out;
+  const std::string foreign = dir_ + "/foreign/ground-operator.xml";
+  EXPECT_NE(run({kestrel_bin(), "topic", "echo", "/demo/numbers", "--count", "1", "--wait", "5", "--dds-config",
+                 foreign},
+                &out, 20),
+            0)
+      << out;
+  EXPECT_NE(run({kestrel_bin(), "goal", "1,2,3", "--timeout", "6", "--dds-config", foreign}, &out, 30), 0) << out;
+  EXPECT_FALSE(contains(read_file(onboard_.log_path), "new goal")) << read_file(onboard_.log_path);
+}
+
+// The viewer edits its grant in the signed permissions document to allow publishing goals. The
+// signature no longer verifies against the permissions CA, so the participant is not created.
+TEST_F(SecureDomain, ViewerWithForgedPermissionsCannotInjectAGoal) {
+  std::string signed_doc = read_file(dir_ + "/keys/permissions.p7s");
+  const size_t grant = signed_doc.find("CN=ground-viewer");
+  ASSERT_NE(grant, std::string::npos);
+  const std::string subscribe = "<subscribe>";
+  const size_t at = signed_doc.find(subscribe, grant);
+  ASSERT_NE(at, std::string::npos);
+  signed_doc.insert(at, "<publish><topics><topic>rt/goal_pose</topic></topics></publish>\n        ");
+  write_file(dir_ + "/forged.p7s", signed_doc);
+  std::string config = read_file(identity("ground-viewer"));
+  const std::string open_tag = "<Permissions>file:", close_tag = "</Permissions>";
+  const size_t from = config.find(open_tag), to = config.find(close_tag);
+  ASSERT_TRUE(from != std::string::npos && to != std::string::npos) << config;
+  config.replace(from + open_tag.size(), to - from - open_tag.size(), dir_ + "/forged.p7s");
+  write_file(dir_ + "/forged-viewer.xml", config);
+  std::string out;
+  std::vector<std::string> argv = {kestrel_bin(), "goal", "1,2,3", "--timeout", "6", "--dds-config",
+                                   dir_ + "/forged-viewer.xml"};
+  EXPECT_NE(run(argv, &out, 30), 0) << out;
+  EXPECT_TRUE(contains(out, "signature failure")) << "refused for another reason: " << out;
+  EXPECT_FALSE(contains(read_file(onboard_.log_path), "new goal")) << read_file(onboard_.log_path);
+}
+
 TEST_F(SecureDomain, ViewerReadsEverythingButItsGoalIsRefused) {
   std::string out;
   EXPECT_EQ(run({kestrel_bin(), "topic", "echo", "/demo/numbers", "--count", "2", "--wait", "10", "--dds-config",
@@ -80,6 +124,7 @@ TEST_F(SecureDomain, ViewerReadsEverythingButItsGoalIsRefused) {
       << out;
   EXPECT_TRUE(contains(out, "sequence_number")) << out;
   EXPECT_NE(goal_from("ground-viewer", "1,2,3", &out), 0) << out;
+  EXPECT_TRUE(contains(out, "Not Allowed By Security")) << out;
   EXPECT_FALSE(contains(read_file(onboard_.log_path), "new goal")) << read_file(onboard_.log_path);
 }
 
