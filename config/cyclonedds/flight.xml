@@ -9,6 +9,10 @@
     </General>
     <Internal>
       <SocketReceiveBufferSize min="4MB" max="8MB"/>
+      <!-- Refuse samples above 32 MiB from any peer (a rogue or broken publisher) before they
+           are reassembled; Kestrel's largest legitimate sample is the map snapshot of
+           loop_course, 17.0 MB (loopback.xml, docs/reliability.md). -->
+      <MaxSampleSize>32MiB</MaxSampleSize>
     </Internal>
   </Domain>
 </CycloneDDS>

@@ -47,10 +47,10 @@ std::vector<Eigen::Vector3f> sky_rays() {
 
 class MapperPeer {
  public:
-  explicit MapperPeer(rt::Context& ctx)
+  explicit MapperPeer(rt::Context& ctx, rt::Qos cloud_qos = rt::Qos::sensor())
       : strand_("replica", ctx.participant()),
-        points_(ctx, "rt/stereo/points", rt::Qos::sensor()),
-        rays_(ctx, "rt/stereo/free_rays", rt::Qos::sensor()),
+        points_(ctx, "rt/stereo/points", cloud_qos),
+        rays_(ctx, "rt/stereo/free_rays", cloud_qos),
         odom_(ctx, "rt/odom", rt::Qos::state()) {
     snapshots_ = std::make_unique<rt::Subscription<SnapshotMsg>>(
         ctx, "rt/map/snapshot", rt::Qos::map(), &strand_, [this](const rt::MessagePtr<SnapshotMsg>& m) {
@@ -77,6 +77,8 @@ class MapperPeer {
     strand_.stop();
   }
 
+  // Points alone, no pose or free rays (a rogue publisher on /stereo/points).
+  void publish_points(const rt::MessagePtr<Cloud>& points) { points_.publish(points); }
   void publish_frame(int frame, const std::vector<Eigen::Vector3f>& points, bool dense = true) {
     auto p = rt::make_message<Cloud>();
     rt::fill_cloud_xyz(*p, points, stamp_of(frame), "camera_left_optical_frame");
@@ -155,6 +157,16 @@ void print_stats(MapperPeer& peer) {
   });
 }
 
+// `kestrel launch` of one mapper at 0.1 m / 7 m with an hour-long snapshot period (so only the
+// state-0 snapshot exists) plus `parameters` (YAML flow-map entries).
+Child launch_mapper(const std::string& dir, const std::string& parameters) {
+  write_file(dir + "/mapper.yaml",
+             "processes:\n  - name: mapper\n    components:\n      - type: octomap_mapper\n        name: mapper\n"
+             "        parameters: {resolution: 0.1, max_range: 7.0, threads: 1, snapshot_period_s: 3600,\n"
+             "                     match_timeout_s: 5.0, " + parameters + "}\n");
+  return spawn({kestrel_bin(), "launch", dir + "/mapper.yaml"}, dir + "/launch.log");
+}
+
 // Root cause of the former known bug (replica with more nodes than the saved map on an idle
 // machine): `kestrel map save` saved the latest *periodic* snapshot, which on a fast machine was
 // still a few deltas older than the state the replica had reached. map save now joins as a
@@ -163,11 +175,7 @@ void print_stats(MapperPeer& peer) {
 TEST(MapperComponent, ReplicaOverDdsEqualsSavedMapSurvivesBadInputAndAutosaves) {
   const std::string dir = test_dir("map-it");
   const std::string autosave = dir + "/autosave.ot";
-  write_file(dir + "/mapper.yaml",
-             "processes:\n  - name: mapper\n    components:\n      - type: octomap_mapper\n        name: mapper\n"
-             "        parameters: {resolution: 0.1, max_range: 7.0, threads: 1, snapshot_period_s: 3600,\n"
-             "                     match_timeout_s: 5.0, autosave_path: \"" + autosave + "\", autosave_period_s: 3600}\n");
-  Child launcher = spawn({kestrel_bin(), "launch", dir + "/mapper.yaml"}, dir + "/launch.log");
+  Child launcher = launch_mapper(dir, "autosave_path: \"" + autosave + "\", autosave_period_s: 3600");
   rt::Context ctx;
   MapperPeer peer(ctx);
   ASSERT_TRUE(peer.wait_connected(30)) << read_file(launcher.log_path);
@@ -315,6 +323,117 @@ TEST(MapperComponent, QvgaFramesReplicaEqualsSavedMap) {
   print_stats(peer);
   kill(launcher.pid, SIGINT);
   EXPECT_EQ(wait_exit(launcher, 20), 0) << read_file(launcher.log_path);
+}
+
+bool status_has(MapperPeer& peer, const std::string& needle, double timeout_s) {
+  return eventually(
+      [&] {
+        return peer.locked([&](TopicMapReplica&, rt::MessagePtr<Stats>& s) {
+          return s && rt::get_string(s->status).find(needle) != std::string::npos;
+        });
+      },
+      timeout_s);
+}
+
+std::string status_of(MapperPeer& peer) {
+  return peer.locked([](TopicMapReplica&, rt::MessagePtr<Stats>& s) { return s ? rt::get_string(s->status) : ""; });
+}
+
+// A rogue publisher on the mapper's inputs (docs/reliability.md "bad input"): this process's
+// participant runs the shipped loopback config minus MaxSampleSize, so it can send anything;
+// the mapper runs the shipped config. Refused: a cloud above max_points, a cloud whose declared
+// size disagrees with its data, a re-sent (duplicate) frame. Dropped by DDS before reassembly: a
+// 36 MB cloud above MaxSampleSize (32 MiB). Integrated: frames arriving out of order. The map
+// does not change while the bad input arrives, and the autosave equals the replica at the end.
+// Clouds are reliable here (input_qos keep_all): a best-effort sample could also be lost on the
+// way, and Cyclone logs its oversize drop only for reliable writers (docs/reliability.md).
+TEST(MapperComponent, RoguePublisherOversizedInconsistentAndDuplicateCloudsLeaveTheMapIntact) {
+  const std::string dir = test_dir("map-it");
+  const std::string autosave = dir + "/autosave.ot";
+  Child launcher = launch_mapper(dir, "max_points: 20000, input_qos: keep_all, autosave_path: \"" + autosave + "\"");
+  KillAtExit guard{launcher};
+  rt::ContextOptions rogue;
+  rogue.domain_id = std::atoi(std::getenv("KESTREL_DOMAIN_ID"));
+  rogue.dds_config = cyclone_config_without_sample_limit();
+  rt::Context ctx(rogue);
+  MapperPeer peer(ctx, rt::Qos::keep_all());
+  ASSERT_TRUE(peer.wait_connected(30)) << read_file(launcher.log_path);
+  ASSERT_TRUE(replica_at(peer, 0, 20)) << read_file(launcher.log_path);
+
+  const int kGood = 4;
+  for (int i = 1; i <= kGood; ++i) {
+    peer.publish_frame(i, wall_points());
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  }
+  ASSERT_TRUE(replica_at(peer, kGood, 30)) << read_file(launcher.log_path);
+  const std::unique_ptr<octomap::OcTree> before(
+      peer.locked([](TopicMapReplica& r, auto&) { return new octomap::OcTree(*r.tree()); }));
+
+  // 50,000 points > max_points 20,000 (points refused; the free rays of the frame wait unmatched).
+  std::vector<Eigen::Vector3f> many;
+  for (int k = 0; k < 50000; ++k) many.emplace_back(0.001f * (k % 1000) - 0.5f, 0.001f * (k / 1000) - 0.5f, 3.0f);
+  peer.publish_frame(kGood + 1, many);
+  std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  // Declares 100 points (row_step 1200 B) but carries all the wall's points.
+  auto lying = rt::make_message<Cloud>();
+  rt::fill_cloud_xyz(*lying, wall_points(), stamp_of(kGood + 2), "camera_left_optical_frame");
+  lying->width = 100;
+  lying->row_step = 1200;
+  peer.publish_frame(kGood + 2, lying);
+  std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  // Frame 3 again (points + rays + pose): already integrated, counting it twice would inflate the
+  // wall's occupancy.
+  peer.publish_frame(3, wall_points());
+  // 1 + 1 + 2 (points and rays of the duplicate); the duplicate's pose is a "stale pose".
+  EXPECT_TRUE(status_has(peer, "rejected 4", 20)) << status_of(peer) << "\n" << read_file(launcher.log_path);
+  EXPECT_TRUE(status_has(peer, "stale poses 1", 5)) << status_of(peer);
+
+  // 3,000,000 points = 36 MB: above the receiver's MaxSampleSize, so Cyclone drops it before
+  // reassembly and the mapper never sees it.
+  const double rss_before = peak_rss_mib(launcher.pid);
+  {
+    std::vector<Eigen::Vector3f> huge(3'000'000, Eigen::Vector3f(0.f, 0.f, 3.f));
+    auto big = rt::make_message<Cloud>();
+    rt::fill_cloud_xyz(*big, huge, stamp_of(kGood + 3), "camera_left_optical_frame");
+    ASSERT_GT(big->data._length, 32u << 20);
+    peer.publish_points(big);
+  }
+  ASSERT_TRUE(eventually([&] { return read_file(launcher.log_path).find("dropping oversize") != std::string::npos; }, 30))
+      << "no Cyclone warning for the 36 MB sample\n" << read_file(launcher.log_path);
+  const double rss_after = peak_rss_mib(launcher.pid);
+  std::printf("36 MB cloud above MaxSampleSize: mapper peak RSS %.1f MiB before, %.1f MiB after\n", rss_before,
+              rss_after);
+  EXPECT_EQ(wait_exit(launcher, 0.01), -1) << "the mapper must still be running";
+
+  // Nothing of the bad input reached the map.
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  peer.locked([&](TopicMapReplica& r, auto&) {
+    EXPECT_EQ(r.sequence(), static_cast<uint64_t>(kGood));
+    std::string why;
+    EXPECT_TRUE(trees_identical(*r.tree(), *before, &why)) << why;
+    return 0;
+  });
+  EXPECT_NE(status_of(peer).find("rejected 4 "), std::string::npos) << "the 36 MB sample must not be seen\n"
+                                                                     << status_of(peer);
+
+  // Out of order: frame 12 before frame 11. Both are new observations and are integrated; the
+  // late one is counted.
+  peer.publish_frame(12, wall_points());
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  peer.publish_frame(11, wall_points());
+  ASSERT_TRUE(replica_at(peer, kGood + 2, 30)) << status_of(peer) << "\n" << read_file(launcher.log_path);
+  EXPECT_TRUE(status_has(peer, "late 1", 5)) << status_of(peer);
+  const std::string log = read_file(launcher.log_path);
+  for (const std::string& expect :
+       {std::string("stereo/points: width*height: 50000x1 = 50000 points exceeds max_points 20000"),
+        "stereo/points: data: holds " + std::to_string(12 * wall_points().size()) + " bytes, row_step * height = 1200",
+        "stereo/points: header.stamp: duplicate stamp " + std::to_string(stamp_of(3)) + " ns: frame already integrated"})
+    EXPECT_NE(log.find(expect), std::string::npos) << expect << "\n" << log;
+  print_stats(peer);
+
+  kill(launcher.pid, SIGINT);
+  EXPECT_EQ(wait_exit(launcher, 20), 0) << read_file(launcher.log_path);
+  expect_same_as_file(peer, autosave);
 }
 
 TEST(MapperComponent, MapSaveFailsCleanlyWithoutAMapper) {

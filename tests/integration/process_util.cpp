@@ -48,6 +48,12 @@ Child spawn(const std::vector<std::string>& argv, const std::string& log_path) {
   return c;
 }
 
+KillAtExit::~KillAtExit() {
+  if (child.pid <= 0) return;
+  kill(child.pid, SIGKILL);
+  wait_exit(child, 5);
+}
+
 int wait_exit(Child& child, double timeout_s) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   for (;;) {
@@ -122,6 +128,26 @@ std::string test_dir(const std::string& tag) {
   std::filesystem::remove_all(dir);  // a pid reused from an earlier run must not see its files
   std::filesystem::create_directories(dir);
   return dir;
+}
+
+std::string cyclone_config_without_sample_limit() {
+  const char* src = std::getenv("KESTREL_SOURCE_DIR");
+  if (!src) throw std::runtime_error("KESTREL_SOURCE_DIR not set (run through ctest)");
+  std::string xml = read_file(std::string(src) + "/config/cyclonedds/loopback.xml");
+  const size_t begin = xml.find("<MaxSampleSize>");
+  const size_t end = xml.find("</MaxSampleSize>");
+  if (begin == std::string::npos || end == std::string::npos || end < begin)
+    throw std::runtime_error("config/cyclonedds/loopback.xml has no <MaxSampleSize> element");
+  xml.erase(begin, end + std::string("</MaxSampleSize>").size() - begin);
+  return xml;
+}
+
+double peak_rss_mib(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::strtod(line.c_str() + 6, nullptr) / 1024.0;  // kB
+  return -1;
 }
 
 }  // namespace kestrel::test

@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <mutex>
 #include <random>
@@ -104,7 +105,7 @@ struct Camera {
   std::unique_ptr<rt::Subscription<Image>> disparity_sub;
   std::unique_ptr<rt::Subscription<Stats>> stats_sub;
 
-  Camera() {
+  explicit Camera(rt::ContextOptions options = {}) : context(std::move(options)) {
     points_sub = std::make_unique<rt::Subscription<Cloud>>(
         context, "rt/stereo/points", rt::Qos::keep_all(), &strand, [this](const rt::MessagePtr<Cloud>& m) {
           std::lock_guard<std::mutex> lock(mutex);
@@ -309,6 +310,93 @@ TEST(StereoDepthComponent, PlanesGiveTheirDepthWithTheFrameStampAndBadFramesAreD
   EXPECT_EQ(count_of(log, "unsupported image encoding 'yuv422_weird'"), 1u) << log;
   EXPECT_EQ(count_of(log, "contains NaN/inf"), 1u) << log;
   EXPECT_EQ(count_of(log, "dropping bad frame"), bad.size()) << "one line per distinct error\n" << log;
+
+  kill(launcher.pid, SIGINT);
+  EXPECT_EQ(wait_exit(launcher, 20), 0) << read_file(launcher.log_path);
+}
+
+// A rogue camera (docs/reliability.md "bad input"): this process's participant runs the shipped
+// loopback config minus MaxSampleSize, the component the shipped config with max_image_width x
+// max_image_height 640x480. Dropped by the component: an 800x600 frame (its camera infos agree,
+// so only the limit stops it), a row step far beyond the pixels, data longer than step * height.
+// Dropped by DDS before reassembly: a 2 x 18 MB frame above MaxSampleSize (32 MiB). The component
+// keeps serving: the next good frame gets its cloud.
+TEST(StereoDepthComponent, RogueCameraOversizedAndInconsistentFramesAreDropped) {
+  rt::ContextOptions rogue;
+  rogue.domain_id = std::atoi(std::getenv("KESTREL_DOMAIN_ID"));
+  rogue.dds_config = cyclone_config_without_sample_limit();
+  Camera camera(rogue);
+  Child launcher = launch_depth("qos: keep_all, max_disparity: 64, max_image_width: 640, max_image_height: 480");
+  KillAtExit guard{launcher};
+  ASSERT_TRUE(camera.frames.wait_for_remote_subscribers(1, 60)) << read_file(launcher.log_path);
+  const int w = 320, h = 240;
+  auto stamp_of = [](uint64_t k) { return kEpochNs + static_cast<int64_t>(k) * 100'000'000LL; };
+  cv::Mat left, right;
+  plane_pair(w, h, 16.0, 7, &left, &right);
+  ASSERT_TRUE(camera.process(make_frame(left, right, stamp_of(0), 0), 60, 2.0)) << read_file(launcher.log_path);
+
+  std::vector<std::shared_ptr<Frame>> bad;
+  {
+    cv::Mat l, r;
+    plane_pair(800, 600, 16.0, 8, &l, &r);
+    bad.push_back(make_frame(l, r, stamp_of(1), 1));
+  }
+  {
+    auto f = make_frame(left, right, stamp_of(2), 2);  // 4 KB rows for 320 pixels, data to match
+    f->left.step = 4096;
+    rt::resize_sequence(f->left.data, static_cast<size_t>(4096) * h);
+    bad.push_back(f);
+  }
+  {
+    auto f = make_frame(left, right, stamp_of(3), 3);  // 100 bytes beyond step * height
+    rt::resize_sequence(f->right.data, static_cast<size_t>(w) * h + 100);
+    bad.push_back(f);
+  }
+  for (const auto& f : bad) camera.frames.publish(f);
+  ASSERT_TRUE(eventually(
+      [&] {
+        std::lock_guard<std::mutex> lock(camera.mutex);
+        return camera.last_stats && rt::get_string(camera.last_stats->status).find("3 bad frames dropped") != std::string::npos;
+      },
+      30))
+      << read_file(launcher.log_path);
+
+  const double rss_before = peak_rss_mib(launcher.pid);
+  {
+    const cv::Mat big(3000, 6000, CV_8UC1, cv::Scalar(128));
+    const auto f = make_frame(big, big, stamp_of(4), 4);
+    ASSERT_GT(f->left.data._length + f->right.data._length, 32u << 20);
+    camera.frames.publish(f);
+  }
+  ASSERT_TRUE(eventually([&] { return read_file(launcher.log_path).find("dropping oversize") != std::string::npos; }, 30))
+      << "no Cyclone warning for the 36 MB frame\n" << read_file(launcher.log_path);
+  std::printf("36 MB frame above MaxSampleSize: stereo_depth peak RSS %.1f MiB before, %.1f MiB after\n", rss_before,
+              peak_rss_mib(launcher.pid));
+
+  plane_pair(w, h, 20.0, 9, &left, &right);
+  const auto cloud = camera.process(make_frame(left, right, stamp_of(5), 5), 60);
+  ASSERT_TRUE(cloud) << "the component must keep serving\n" << read_file(launcher.log_path);
+  expect_plane(*cloud, 20.0, static_cast<size_t>(w * h / 2));
+  EXPECT_TRUE(alive(launcher.pid));
+  for (uint64_t k = 1; k <= 4; ++k) EXPECT_FALSE(camera.cloud_at(stamp_of(k))) << "bad frame " << k << " gave a cloud";
+  ASSERT_TRUE(eventually(
+      [&] {
+        std::lock_guard<std::mutex> lock(camera.mutex);
+        return camera.last_stats && rt::get_string(camera.last_stats->status).find("ok: 2 frames") != std::string::npos;
+      },
+      10));
+  {
+    std::lock_guard<std::mutex> lock(camera.mutex);
+    EXPECT_NE(rt::get_string(camera.last_stats->status).find("3 bad frames dropped"), std::string::npos)
+        << rt::get_string(camera.last_stats->status) << ": the 36 MB frame must not reach the component";
+  }
+  const std::string log = read_file(launcher.log_path);
+  for (const std::string& expect :
+       {std::string("stereo/frame.left: width/height: 800x600 exceeds max_image_width x max_image_height 640x480"),
+        std::string("stereo/frame.left: step: row step 4096 exceeds width * pixel size 320"),
+        "stereo/frame.right: data: holds " + std::to_string(w * h + 100) + " bytes, step * height = " +
+            std::to_string(w * h)})
+    EXPECT_NE(log.find(expect), std::string::npos) << expect << "\n" << log;
 
   kill(launcher.pid, SIGINT);
   EXPECT_EQ(wait_exit(launcher, 20), 0) << read_file(launcher.log_path);

@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 #include <random>
+#include <set>
 #include <sstream>
 
 #include "kestrel/common/error.h"
@@ -24,6 +25,10 @@ using Cloud = sensor_msgs_msg_dds__PointCloud2_;
 using Odometry = nav_msgs_msg_dds__Odometry_;
 using PoseStamped = geometry_msgs_msg_dds__PoseStamped_;
 using SteadyClock = std::chrono::steady_clock;
+
+// Integrated stamps remembered for duplicate detection (~7 min of frames at 10 Hz, ~200 KB). A
+// frame older than all of them cannot be told apart from a replay and is refused.
+constexpr size_t kStampWindow = 4096;
 
 uint64_t random_session() {
   std::random_device rd;  // a session id must differ between starts, so not a fixed seed
@@ -56,12 +61,16 @@ class OctomapMapperComponent : public rt::Component {
     node_ = &node;
     const Parameters& p = node.params();
     const MapperOptions options = MapperOptions::from_parameters(p);
-    const std::string points_topic = p.get_string("points_topic", "stereo/points");
+    points_topic_ = p.get_string("points_topic", "stereo/points");
     const std::string rays_topic = p.get_string("free_rays_topic", "stereo/free_rays");  // "" = no free rays
+    rays_topic_ = rays_topic;
     const std::string pose_topic = p.get_string("pose_topic", "odom");
     const std::string camera_pose_topic = p.get_string("camera_pose_topic", "");
     T_base_camera_ = parse_T_base_camera(p);
     match_timeout_s_ = p.get_double("match_timeout_s", 1.0, 0.01, 60.0);
+    // A 1280x720 camera at full density is 0.92 M points; a cloud far above that is a broken or
+    // rogue publisher, and decoding + ray casting it would stall the map for seconds.
+    max_points_ = static_cast<uint64_t>(p.get_int("max_points", 1'000'000, 1, 100'000'000));
     const double snapshot_period = p.get_double("snapshot_period_s", 2.0, 0.05, 3600.0);
     publish_octomap_full_ = p.get_bool("publish_octomap_full", true);
     // Reliable + transient-local like `log` (so readers with log or state QoS both match), but a
@@ -79,7 +88,7 @@ class OctomapMapperComponent : public rt::Component {
     snapshot_pub_ = node.create_publisher<SnapshotMsg>("map/snapshot", rt::Qos::map());
     if (publish_octomap_full_) octomap_pub_ = node.create_publisher<OctomapMsg>("octomap_full", rt::Qos::map());
 
-    points_sub_ = node.create_subscription<Cloud>(points_topic, cloud_qos,
+    points_sub_ = node.create_subscription<Cloud>(points_topic_, cloud_qos,
                                                   [this](const rt::MessagePtr<Cloud>& m) { on_cloud(m, false); });
     if (use_rays_)
       rays_sub_ = node.create_subscription<Cloud>(rays_topic, cloud_qos,
@@ -99,7 +108,7 @@ class OctomapMapperComponent : public rt::Component {
     });
     node.create_timer(0.1, [this] { housekeeping(); });
     KLOG_INFO(node.name(), "session " << session_ << ", resolution " << options.resolution << " m, delta history "
-                                      << delta_history << ", pose from "
+                                      << delta_history << ", max " << max_points_ << " points, pose from "
                                       << (camera_pose_topic.empty() ? pose_topic : camera_pose_topic));
   }
 
@@ -132,15 +141,67 @@ class OctomapMapperComponent : public rt::Component {
     SteadyClock::time_point seen;
   };
 
+  // Shape, size and stamp are checked on arrival, so a refused cloud is never buffered.
   void on_cloud(const rt::MessagePtr<Cloud>& msg, bool is_rays) {
     const int64_t stamp = rt::to_ns(msg->header.stamp);
-    auto it = clouds_.find(stamp);
-    if (it == clouds_.end()) it = clouds_.emplace(stamp, Pending{nullptr, nullptr, SteadyClock::now()}).first;
-    (is_rays ? it->second.rays : it->second.points) = msg;
+    const std::string& source = is_rays ? rays_topic_ : points_topic_;
+    try {
+      check_shape(*msg, source);
+      check_stamp(stamp, source);
+      auto it = clouds_.find(stamp);
+      if (it == clouds_.end()) it = clouds_.emplace(stamp, Pending{nullptr, nullptr, SteadyClock::now()}).first;
+      rt::MessagePtr<Cloud>& slot = is_rays ? it->second.rays : it->second.points;
+      if (slot)  // the first one waits for its pose; a second copy would only replace it
+        throw InputError(source, "header.stamp", "duplicate stamp " + std::to_string(stamp) + " ns of a waiting cloud");
+      slot = msg;
+    } catch (const InputError& e) {
+      reject(e.what());
+      return;
+    }
     try_insert(stamp);
   }
 
+  // width * height must be within max_points and agree with row_step and the data length: cloud_xyz
+  // reads points contiguously (row_step = width * point_step) and would otherwise reserve for the
+  // declared count.
+  void check_shape(const Cloud& c, const std::string& source) const {
+    const uint64_t n = static_cast<uint64_t>(c.width) * c.height;
+    if (n > max_points_)
+      throw InputError(source, "width*height",
+                       std::to_string(c.width) + "x" + std::to_string(c.height) + " = " + std::to_string(n) +
+                           " points exceeds max_points " + std::to_string(max_points_));
+    if (static_cast<uint64_t>(c.row_step) != static_cast<uint64_t>(c.width) * c.point_step)
+      throw InputError(source, "row_step",
+                       std::to_string(c.row_step) + " differs from width * point_step = " +
+                           std::to_string(static_cast<uint64_t>(c.width) * c.point_step));
+    if (c.data._length != static_cast<uint64_t>(c.row_step) * c.height)
+      throw InputError(source, "data",
+                       "holds " + std::to_string(c.data._length) + " bytes, row_step * height = " +
+                           std::to_string(static_cast<uint64_t>(c.row_step) * c.height));
+  }
+
+  // Late frames (older than the newest integrated one) are integrated: log-odds updates commute
+  // except at the clamping bounds, the pose is the one stamped with the frame, and the delta
+  // stream is ordered by map sequence, not stamp. A frame whose stamp was already integrated
+  // would count the same evidence twice, so it is refused; so is one older than the whole window.
+  bool older_than_window(int64_t stamp) const {
+    return integrated_stamps_.size() >= kStampWindow && stamp < *integrated_stamps_.begin();
+  }
+  bool stamp_known_or_too_old(int64_t stamp) const { return integrated_stamps_.count(stamp) || older_than_window(stamp); }
+  void check_stamp(int64_t stamp, const std::string& source) const {
+    if (integrated_stamps_.count(stamp))
+      throw InputError(source, "header.stamp", "duplicate stamp " + std::to_string(stamp) + " ns: frame already integrated");
+    if (older_than_window(stamp))
+      throw InputError(source, "header.stamp",
+                       "stamp " + std::to_string(stamp) + " ns is older than the last " +
+                           std::to_string(kStampWindow) + " integrated frames (replay or clock reset?)");
+  }
+
   void on_pose(int64_t stamp, const geometry_msgs_msg_dds__Pose_& pose, const char* source, bool is_body_pose) {
+    if (stamp_known_or_too_old(stamp)) {  // its cloud would be refused: never buffer it
+      ++stale_poses_;
+      return;
+    }
     try {
       const Eigen::Isometry3d T = rt::to_isometry(pose, source);
       // map = odom: without SLAM the odometry frame is the map frame.
@@ -182,8 +243,8 @@ class OctomapMapperComponent : public rt::Component {
       std::vector<Eigen::Vector3f> points, rays;
       {
         rt::ScopedTimer t(node_->timing("decode"));
-        points = decode(*frame.points, "stereo/points", &skipped_points_);
-        if (frame.rays) rays = decode(*frame.rays, "stereo/free_rays", &skipped_points_);
+        points = decode(*frame.points, points_topic_.c_str(), &skipped_points_);
+        if (frame.rays) rays = decode(*frame.rays, rays_topic_.c_str(), &skipped_points_);
       }
       InsertResult r;
       {
@@ -191,7 +252,10 @@ class OctomapMapperComponent : public rt::Component {
         r = mapper_->insert(points, rays, T_map_camera, -1);
       }
       ++frames_;
+      if (stamp < newest_stamp_ns_) ++late_;
       newest_stamp_ns_ = std::max(newest_stamp_ns_, stamp);
+      integrated_stamps_.insert(stamp);
+      if (integrated_stamps_.size() > kStampWindow) integrated_stamps_.erase(integrated_stamps_.begin());
       if (r.rebuilt || r.delta.requires_snapshot) {
         session_ = random_session();  // discontinuity: replicas resynchronise from the snapshot below
         publish_snapshot();
@@ -276,6 +340,8 @@ class OctomapMapperComponent : public rt::Component {
     s << "frames " << frames_ << ", seq " << mapper_->sequence() << ", leaves " << mapper_->tree().getNumLeafNodes()
       << ", last delta " << last_delta_leaves_ << " leaves, snapshot " << last_snapshot_bytes_ << " B";
     if (unmatched_) s << ", unmatched " << unmatched_;
+    if (late_) s << ", late " << late_;
+    if (stale_poses_) s << ", stale poses " << stale_poses_;
     if (skipped_points_) s << ", skipped non-finite " << skipped_points_;
     if (rejected_) s << ", rejected " << rejected_ << " (last: " << last_error_ << ")";
     node_->set_status(s.str());
@@ -285,13 +351,16 @@ class OctomapMapperComponent : public rt::Component {
   std::unique_ptr<Mapper> mapper_;
   Eigen::Isometry3d T_base_camera_ = Eigen::Isometry3d::Identity();
   double match_timeout_s_ = 1.0;
+  uint64_t max_points_ = 0;
+  std::string points_topic_, rays_topic_;
+  std::set<int64_t> integrated_stamps_;  // the newest kStampWindow integrated frames
   bool use_rays_ = true;
   bool publish_octomap_full_ = true;
   uint64_t session_ = 0;
   std::map<int64_t, Pending> clouds_;
   std::map<int64_t, PoseEntry> poses_;
   int64_t newest_stamp_ns_ = 0;
-  uint64_t frames_ = 0, unmatched_ = 0, rejected_ = 0, last_snapshot_sequence_ = ~0ull, last_snapshot_session_ = 0;
+  uint64_t frames_ = 0, unmatched_ = 0, rejected_ = 0, late_ = 0, stale_poses_ = 0, last_snapshot_sequence_ = ~0ull, last_snapshot_session_ = 0;
   size_t skipped_points_ = 0, last_delta_leaves_ = 0, last_snapshot_bytes_ = 0;
   std::string last_error_;
   std::shared_ptr<rt::Publisher<DeltaMsg>> delta_pub_;

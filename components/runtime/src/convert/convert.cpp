@@ -218,7 +218,7 @@ std::vector<Eigen::Vector3f> cloud_xyz(const sensor_msgs_msg_dds__PointCloud2_& 
   const int max_offset = std::max({offset[0], offset[1], offset[2]});
   if (cloud.point_step < 12 || static_cast<uint64_t>(max_offset) + 4 > cloud.point_step)
     throw InputError(source, "point_step", "too small for its fields");
-  if (n * cloud.point_step > cloud.data._length)
+  if (n > cloud.data._length / cloud.point_step)  // not n * point_step: that wraps for crafted sizes
     throw InputError(source, "data", "shorter than width * height * point_step");
   std::vector<Eigen::Vector3f> out;
   out.reserve(n);

@@ -29,10 +29,29 @@ constexpr const char* kFrameId = "camera_left_optical_frame";
 constexpr const char* kSource = "stereo/frame";
 constexpr size_t kMaxLoggedErrors = 64;  // distinct messages; beyond that only counted
 
+// Row padding a camera driver may add (SIMD-aligned allocators pad to at most 64 bytes).
+constexpr uint64_t kMaxRowPadding = 64;
+
 // Grey 8-bit view/copy of one image of the frame. The library converts BGR itself, but rgb8
-// needs the other channel order and 32FC1 is not a camera image.
-cv::Mat gray_image(const Image& image, const std::string& source) {
+// needs the other channel order and 32FC1 is not a camera image. The size limit comes first, so
+// nothing is converted or allocated for an oversized image.
+cv::Mat gray_image(const Image& image, const std::string& source, uint32_t max_width, uint32_t max_height) {
+  if (image.width > max_width || image.height > max_height)
+    throw InputError(source, "width/height",
+                     std::to_string(image.width) + "x" + std::to_string(image.height) + " exceeds max_image_width x " +
+                         "max_image_height " + std::to_string(max_width) + "x" + std::to_string(max_height));
   const cv::Mat view = rt::image_view(image, source);  // validates encoding, size, step, data length
+  // image_view accepts any data beyond step * height and any step: sensor_msgs/Image defines
+  // data as exactly step * height bytes, and a huge step is a huge sample for a small image.
+  const uint64_t row_bytes = static_cast<uint64_t>(image.width) * view.elemSize();
+  if (image.step > row_bytes + kMaxRowPadding)
+    throw InputError(source, "step",
+                     "row step " + std::to_string(image.step) + " exceeds width * pixel size " + std::to_string(row_bytes) +
+                         " by more than " + std::to_string(kMaxRowPadding) + " bytes of padding");
+  if (image.data._length != static_cast<uint64_t>(image.step) * image.height)
+    throw InputError(source, "data",
+                     "holds " + std::to_string(image.data._length) + " bytes, step * height = " +
+                         std::to_string(static_cast<uint64_t>(image.step) * image.height));
   if (view.depth() != CV_8U)
     throw InputError(source, "encoding", "'" + rt::get_string(image.encoding) + "' is not a camera image (mono8, rgb8, bgr8)");
   if (view.channels() == 1) return view;
@@ -108,6 +127,10 @@ class StereoDepthComponent : public rt::Component {
     c.free_ray_margin_m = p.get_double("free_ray_margin_m", cd.free_ray_margin_m, 0.0, 10.0);
     c.pixel_stride = static_cast<int>(p.get_int("pixel_stride", cd.pixel_stride, 1, 1024));
     publish_disparity_ = p.get_bool("publish_disparity", false);
+    // Above every camera Kestrel supports (640x480, EuRoC 752x480, KITTI 1242x376, 1080p) with
+    // room; a larger frame would make the matcher allocate width * height * disparities costs.
+    max_width_ = static_cast<uint32_t>(p.get_int("max_image_width", 1920, 16, 16384));
+    max_height_ = static_cast<uint32_t>(p.get_int("max_image_height", 1200, 16, 16384));
     const rt::Qos qos = rt::Qos::by_name(
         p.get_choice("qos", "sensor", {"sensor", "state", "map", "events", "log", "keep_all"}));
     try {
@@ -133,8 +156,8 @@ class StereoDepthComponent : public rt::Component {
     rt::ScopedTimer total(node_->timing("total"));
     const Frame& f = *frame;
     try {
-      const cv::Mat left = gray_image(f.left, std::string(kSource) + ".left");
-      const cv::Mat right = gray_image(f.right, std::string(kSource) + ".right");
+      const cv::Mat left = gray_image(f.left, std::string(kSource) + ".left", max_width_, max_height_);
+      const cv::Mat right = gray_image(f.right, std::string(kSource) + ".right", max_width_, max_height_);
       if (left.size() != right.size())
         throw InputError(kSource, "right", "size " + std::to_string(right.cols) + "x" + std::to_string(right.rows) +
                                                " differs from the left image " + std::to_string(left.cols) + "x" +
@@ -154,7 +177,7 @@ class StereoDepthComponent : public rt::Component {
                           " points" + (dropped_ ? ", " + std::to_string(dropped_) + " bad frames dropped" : ""));
     } catch (const InputError& e) {
       drop(f, e.what());
-    } catch (const std::invalid_argument& e) {
+    } catch (const std::exception& e) {  // invalid_argument from the library, cv::Exception, bad_alloc
       drop(f, e.what());
     }
   }
@@ -195,7 +218,8 @@ class StereoDepthComponent : public rt::Component {
 
   void drop(const Frame& f, const std::string& error) {
     ++dropped_;
-    node_->set_status("dropped frame " + std::to_string(f.sequence_number) + ": " + error);
+    node_->set_status("dropped frame " + std::to_string(f.sequence_number) + " (" + std::to_string(dropped_) +
+                      " bad frames dropped, " + std::to_string(processed_) + " ok): " + error);
     if (logged_errors_.size() < kMaxLoggedErrors && logged_errors_.insert(error).second)
       KLOG_WARN(node_->name(), "dropping bad frame " << f.sequence_number << " (further identical errors are not logged): "
                                                      << error);
@@ -204,6 +228,7 @@ class StereoDepthComponent : public rt::Component {
   rt::Node* node_ = nullptr;
   StereoDepthOptions options_;
   bool publish_disparity_ = false;
+  uint32_t max_width_ = 0, max_height_ = 0;
   std::string simd_;
   std::unique_ptr<StereoDepth> depth_;
   std::vector<double> key_;
