@@ -13,7 +13,10 @@ namespace {
 std::string resolve_relative(const std::string& path, const std::string& base_file) {
   if (path.empty() || path.front() == '/' || path.front() == '<') return path;
   const std::filesystem::path candidate = std::filesystem::path(base_file).parent_path() / path;
-  if (std::filesystem::exists(candidate)) return candidate.string();
+  // Non-throwing overload: a name the OS rejects (e.g. ENAMETOOLONG) is just "not found here",
+  // not a filesystem_error escaping the loader (found by fuzz_launch_file).
+  std::error_code ec;
+  if (std::filesystem::exists(candidate, ec)) return candidate.string();
   return path;  // relative to the working directory (usually the repo root)
 }
 

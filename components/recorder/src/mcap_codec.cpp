@@ -244,6 +244,29 @@ std::vector<uint8_t> decompress(const ChunkHeader& chunk) {
   // Guard against absurd sizes from a damaged header before allocating.
   if (chunk.uncompressed_size > (uint64_t{1} << 34))
     throw ParseError("Chunk: implausible uncompressed_size " + std::to_string(chunk.uncompressed_size));
+  // The zstd frames say how much they hold (or bound it: a block is >= 4 bytes and decodes to
+  // <= 128 KiB), so a damaged uncompressed_size is caught before allocating it (fuzz_mcap: a
+  // 1.6 KB file asked for a 4 GB buffer).
+  uint64_t stated = 0;
+  bool all_known = true;
+  for (size_t off = 0; off < chunk.records_size;) {
+    const uint8_t* frame = chunk.records + off;
+    const size_t left = static_cast<size_t>(chunk.records_size - off);
+    const size_t frame_size = ZSTD_findFrameCompressedSize(frame, left);
+    if (ZSTD_isError(frame_size)) throw ParseError(std::string("Chunk: zstd: ") + ZSTD_getErrorName(frame_size));
+    const unsigned long long content = ZSTD_getFrameContentSize(frame, left);
+    if (content == ZSTD_CONTENTSIZE_ERROR) throw ParseError("Chunk: zstd: bad frame header");
+    if (content == ZSTD_CONTENTSIZE_UNKNOWN)
+      all_known = false;
+    else
+      stated += content;
+    off += frame_size;
+  }
+  const uint64_t bound = (chunk.records_size / 4 + 1) * (uint64_t{128} << 10);
+  if (all_known ? stated != chunk.uncompressed_size : chunk.uncompressed_size > bound)
+    throw ParseError("Chunk: uncompressed_size " + std::to_string(chunk.uncompressed_size) + " disagrees with the " +
+                     std::to_string(chunk.records_size) + " bytes of zstd frames" +
+                     (all_known ? " (they hold " + std::to_string(stated) + ")" : ""));
   std::vector<uint8_t> out(chunk.uncompressed_size);
   const size_t n = ZSTD_decompress(out.data(), out.size(), chunk.records, chunk.records_size);
   if (ZSTD_isError(n)) throw ParseError(std::string("Chunk: zstd: ") + ZSTD_getErrorName(n));
