@@ -505,16 +505,17 @@ TEST_F(PlannerBadInput, OldAndDuplicateOdometryStampsDoNotMoveTheStart) {
   std::this_thread::sleep_for(std::chrono::milliseconds(150));
   const int64_t t = rt::Clock::wall_ns();
   const size_t paths_before = listener_->path_ends().size();
+  const uint64_t replans = listener_->last().replans;
   odom_->publish_at(kStart, t);
   odom_->publish_at(elsewhere, t);
   odom_->publish_at(elsewhere, t - 2'000'000'000LL);
-  ASSERT_TRUE(wait_status(
-      [&](const Seen& s) {
-        return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID &&
-               has(s, "ignored: 2 odometry (stamp not newer)");
-      },
-      2.5, &path));
+  // Two periodic replans (0.5 s) later the three samples (ms on loopback) have been handled.
+  ASSERT_TRUE(wait_status([&](const Seen& s) { return s.replans >= replans + 2; }, 2.5, &path));
+  const Seen after = listener_->last();
+  ASSERT_EQ(after.status, kestrel_msg_PlannerStatus_Constants_PATH_VALID) << after.detail;
+  ASSERT_FALSE(path.empty());
   EXPECT_LT((path.front() - kStart).norm(), kSnapTol) << "the plan's start moved to an old pose";
+  EXPECT_TRUE(has(after, "ignored: 2 odometry (stamp not newer)")) << after.detail;
   const auto ends = listener_->path_ends();
   for (size_t i = paths_before; i < ends.size(); ++i)
     EXPECT_GT((ends[i].first - elsewhere).norm(), 1.0) << "a path was planned from the old or duplicate pose";
@@ -564,18 +565,16 @@ TEST_F(PlannerBadInput, DuplicateDeltaIsDroppedAndAnOlderStampedDeltaIsAppliedIn
   const auto pillar = world_.add_box({1.0, -5.0, 0.0}, {1.4, -4.6, 4.0});
   map_->delta(kSession, 3, pillar, t - 10'000'000'000LL);
   ASSERT_TRUE(wait_status(
-      [&](const Seen& s) {
-        return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID && s.map_sequence == 3 &&
-               has(s, "ignored: 1 delta (duplicate sequence)");
-      },
+      [&](const Seen& s) { return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID && s.map_sequence == 3; },
       30, &path));
-  std::cout << "duplicate delta: " << listener_->last().detail << "\n";
   expect_clearance(world_, path, std::sqrt(3.0) / 2 * kRes + 1e-6, "path after the duplicate delta");
   EXPECT_GE(listener_->last().source_ns, source_2) << "source_stamp went backwards with the older delta";
-  // Wait for a periodic replan, then check again: the grid, not only the first plan, kept the block.
+  // Two periodic replans later, again: the grid, not only the first plan on it, kept the block.
   const uint64_t replans = listener_->last().replans;
-  ASSERT_TRUE(wait_status([&](const Seen& s) { return s.replans > replans + 1; }, 10, &path));
+  ASSERT_TRUE(wait_status([&](const Seen& s) { return s.replans >= replans + 2; }, 10, &path));
   expect_clearance(world_, path, std::sqrt(3.0) / 2 * kRes + 1e-6, "periodic replan after the duplicate delta");
+  EXPECT_TRUE(has(listener_->last(), "ignored: 1 delta (duplicate sequence)")) << listener_->last().detail;
+  std::cout << "duplicate delta: " << listener_->last().detail << "\n";
 }
 
 TEST_F(PlannerBadInput, OldAndDuplicateGoalStampsDoNotReplaceTheNewestGoal) {
@@ -586,16 +585,17 @@ TEST_F(PlannerBadInput, OldAndDuplicateGoalStampsDoNotReplaceTheNewestGoal) {
 
   // A goal stamped 5 s earlier (late delivery) and another with the current goal's stamp: ignored.
   const Eigen::Vector3d late(10, 3, 2), same_stamp(9, -1, 4);
+  const uint64_t replans = listener_->last().replans;
   send_goal(late, t - 5'000'000'000LL);
   send_goal(same_stamp, t);
-  ASSERT_TRUE(wait_status(
-      [&](const Seen& s) {
-        return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID &&
-               has(s, "ignored: 2 goal (stamp not newer)");
-      },
-      20, &path));
-  EXPECT_LT((listener_->last().goal - kGoal).norm(), 1e-6) << "the status names another goal";
+  // Each goal, taken or ignored, replans at once; one periodic replan more and both were handled.
+  ASSERT_TRUE(wait_status([&](const Seen& s) { return s.replans >= replans + 3; }, 20, &path));
+  const Seen after = listener_->last();
+  ASSERT_EQ(after.status, kestrel_msg_PlannerStatus_Constants_PATH_VALID) << after.detail;
+  ASSERT_FALSE(path.empty());
+  EXPECT_LT((after.goal - kGoal).norm(), 1e-6) << "the status names another goal";
   EXPECT_LT((path.back() - kGoal).norm(), kSnapTol);
+  EXPECT_TRUE(has(after, "ignored: 2 goal (stamp not newer)")) << after.detail;
   std::cout << "old/duplicate goals: " << listener_->last().detail << "\n";
 
   // Unstamped goals (a mission's goal sequence publishes stamp 0) are always taken.
