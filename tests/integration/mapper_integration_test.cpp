@@ -350,7 +350,8 @@ std::string status_of(MapperPeer& peer) {
 TEST(MapperComponent, RoguePublisherOversizedInconsistentAndDuplicateCloudsLeaveTheMapIntact) {
   const std::string dir = test_dir("map-it");
   const std::string autosave = dir + "/autosave.ot";
-  Child launcher = launch_mapper(dir, "max_points: 20000, input_qos: keep_all, autosave_path: \"" + autosave + "\"");
+  Child launcher = launch_mapper(
+      dir, "max_points: 20000, stamp_window: 4, input_qos: keep_all, autosave_path: \"" + autosave + "\"");
   KillAtExit guard{launcher};
   rt::ContextOptions rogue;
   rogue.domain_id = std::atoi(std::getenv("KESTREL_DOMAIN_ID"));
@@ -398,11 +399,11 @@ TEST(MapperComponent, RoguePublisherOversizedInconsistentAndDuplicateCloudsLeave
     ASSERT_GT(big->data._length, 32u << 20);
     peer.publish_points(big);
   }
-  ASSERT_TRUE(eventually([&] { return read_file(launcher.log_path).find("dropping oversize") != std::string::npos; }, 30))
-      << "no Cyclone warning for the 36 MB sample\n" << read_file(launcher.log_path);
-  const double rss_after = peak_rss_mib(launcher.pid);
+  const bool dropped =
+      eventually([&] { return read_file(launcher.log_path).find("dropping oversize") != std::string::npos; }, 30);
   std::printf("36 MB cloud above MaxSampleSize: mapper peak RSS %.1f MiB before, %.1f MiB after\n", rss_before,
-              rss_after);
+              peak_rss_mib(launcher.pid));
+  ASSERT_TRUE(dropped) << "no Cyclone warning for the 36 MB sample\n" << read_file(launcher.log_path);
   EXPECT_EQ(wait_exit(launcher, 0.01), -1) << "the mapper must still be running";
 
   // Nothing of the bad input reached the map.
@@ -423,11 +424,18 @@ TEST(MapperComponent, RoguePublisherOversizedInconsistentAndDuplicateCloudsLeave
   peer.publish_frame(11, wall_points());
   ASSERT_TRUE(replica_at(peer, kGood + 2, 30)) << status_of(peer) << "\n" << read_file(launcher.log_path);
   EXPECT_TRUE(status_has(peer, "late 1", 5)) << status_of(peer);
+  // Frame 2 was integrated, but the window (stamp_window 4) now holds 3, 4, 11, 12: older than
+  // all of them it cannot be told from a replay, so points and rays are refused.
+  peer.publish_frame(2, wall_points());
+  EXPECT_TRUE(status_has(peer, "rejected 6 ", 20)) << status_of(peer) << "\n" << read_file(launcher.log_path);
+  EXPECT_TRUE(status_has(peer, "stale poses 2", 5)) << status_of(peer);
   const std::string log = read_file(launcher.log_path);
   for (const std::string& expect :
        {std::string("stereo/points: width*height: 50000x1 = 50000 points exceeds max_points 20000"),
         "stereo/points: data: holds " + std::to_string(12 * wall_points().size()) + " bytes, row_step * height = 1200",
-        "stereo/points: header.stamp: duplicate stamp " + std::to_string(stamp_of(3)) + " ns: frame already integrated"})
+        "stereo/points: header.stamp: duplicate stamp " + std::to_string(stamp_of(3)) + " ns: frame already integrated",
+        "stereo/points: header.stamp: stamp " + std::to_string(stamp_of(2)) +
+            " ns is older than the last 4 integrated frames (replay or clock reset?)"})
     EXPECT_NE(log.find(expect), std::string::npos) << expect << "\n" << log;
   print_stats(peer);
 

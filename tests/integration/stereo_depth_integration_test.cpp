@@ -368,10 +368,11 @@ TEST(StereoDepthComponent, RogueCameraOversizedAndInconsistentFramesAreDropped) 
     ASSERT_GT(f->left.data._length + f->right.data._length, 32u << 20);
     camera.frames.publish(f);
   }
-  ASSERT_TRUE(eventually([&] { return read_file(launcher.log_path).find("dropping oversize") != std::string::npos; }, 30))
-      << "no Cyclone warning for the 36 MB frame\n" << read_file(launcher.log_path);
+  const bool dropped =
+      eventually([&] { return read_file(launcher.log_path).find("dropping oversize") != std::string::npos; }, 30);
   std::printf("36 MB frame above MaxSampleSize: stereo_depth peak RSS %.1f MiB before, %.1f MiB after\n", rss_before,
               peak_rss_mib(launcher.pid));
+  ASSERT_TRUE(dropped) << "no Cyclone warning for the 36 MB frame\n" << read_file(launcher.log_path);
 
   plane_pair(w, h, 20.0, 9, &left, &right);
   const auto cloud = camera.process(make_frame(left, right, stamp_of(5), 5), 60);

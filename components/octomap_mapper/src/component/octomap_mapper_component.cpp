@@ -26,10 +26,6 @@ using Odometry = nav_msgs_msg_dds__Odometry_;
 using PoseStamped = geometry_msgs_msg_dds__PoseStamped_;
 using SteadyClock = std::chrono::steady_clock;
 
-// Integrated stamps remembered for duplicate detection (~7 min of frames at 10 Hz, ~200 KB). A
-// frame older than all of them cannot be told apart from a replay and is refused.
-constexpr size_t kStampWindow = 4096;
-
 uint64_t random_session() {
   std::random_device rd;  // a session id must differ between starts, so not a fixed seed
   const uint64_t t = static_cast<uint64_t>(SteadyClock::now().time_since_epoch().count());
@@ -71,6 +67,9 @@ class OctomapMapperComponent : public rt::Component {
     // A 1280x720 camera at full density is 0.92 M points; a cloud far above that is a broken or
     // rogue publisher, and decoding + ray casting it would stall the map for seconds.
     max_points_ = static_cast<uint64_t>(p.get_int("max_points", 1'000'000, 1, 100'000'000));
+    // Integrated stamps remembered for duplicate detection (4096: ~7 min at 10 Hz, ~200 KB). A
+    // frame older than all of them cannot be told apart from a replay and is refused.
+    stamp_window_ = static_cast<size_t>(p.get_int("stamp_window", 4096, 1, 1'000'000));
     const double snapshot_period = p.get_double("snapshot_period_s", 2.0, 0.05, 3600.0);
     publish_octomap_full_ = p.get_bool("publish_octomap_full", true);
     // Reliable + transient-local like `log` (so readers with log or state QoS both match), but a
@@ -185,7 +184,7 @@ class OctomapMapperComponent : public rt::Component {
   // stream is ordered by map sequence, not stamp. A frame whose stamp was already integrated
   // would count the same evidence twice, so it is refused; so is one older than the whole window.
   bool older_than_window(int64_t stamp) const {
-    return integrated_stamps_.size() >= kStampWindow && stamp < *integrated_stamps_.begin();
+    return integrated_stamps_.size() >= stamp_window_ && stamp < *integrated_stamps_.begin();
   }
   bool stamp_known_or_too_old(int64_t stamp) const { return integrated_stamps_.count(stamp) || older_than_window(stamp); }
   void check_stamp(int64_t stamp, const std::string& source) const {
@@ -194,7 +193,7 @@ class OctomapMapperComponent : public rt::Component {
     if (older_than_window(stamp))
       throw InputError(source, "header.stamp",
                        "stamp " + std::to_string(stamp) + " ns is older than the last " +
-                           std::to_string(kStampWindow) + " integrated frames (replay or clock reset?)");
+                           std::to_string(stamp_window_) + " integrated frames (replay or clock reset?)");
   }
 
   void on_pose(int64_t stamp, const geometry_msgs_msg_dds__Pose_& pose, const char* source, bool is_body_pose) {
@@ -255,7 +254,7 @@ class OctomapMapperComponent : public rt::Component {
       if (stamp < newest_stamp_ns_) ++late_;
       newest_stamp_ns_ = std::max(newest_stamp_ns_, stamp);
       integrated_stamps_.insert(stamp);
-      if (integrated_stamps_.size() > kStampWindow) integrated_stamps_.erase(integrated_stamps_.begin());
+      if (integrated_stamps_.size() > stamp_window_) integrated_stamps_.erase(integrated_stamps_.begin());
       if (r.rebuilt || r.delta.requires_snapshot) {
         session_ = random_session();  // discontinuity: replicas resynchronise from the snapshot below
         publish_snapshot();
@@ -353,7 +352,8 @@ class OctomapMapperComponent : public rt::Component {
   double match_timeout_s_ = 1.0;
   uint64_t max_points_ = 0;
   std::string points_topic_, rays_topic_;
-  std::set<int64_t> integrated_stamps_;  // the newest kStampWindow integrated frames
+  size_t stamp_window_ = 0;
+  std::set<int64_t> integrated_stamps_;  // the newest stamp_window_ integrated frames
   bool use_rays_ = true;
   bool publish_octomap_full_ = true;
   uint64_t session_ = 0;
