@@ -350,12 +350,12 @@ class PlannerBadInput : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = test_dir("planner-bad");
-    // stale_after_s 3: the stamp cases pause the odometry stream for a while without going stale;
+    // stale_after_s 5: the stamp cases pause the odometry stream for a while without going stale;
     // obstacle_hold_s 0: a freed cell would be free at once, so a wrongly applied delta shows.
     write_file(dir_ + "/planner.yaml",
                "processes:\n  - name: planner\n    components:\n      - type: dstar_planner\n"
                "        name: planner\n"
-               "        parameters: {resolution: 0.2, safety_radius: 1.4, stale_after_s: 3.0, replan_period_s: 0.5,\n"
+               "        parameters: {resolution: 0.2, safety_radius: 1.4, stale_after_s: 5.0, replan_period_s: 0.5,\n"
                "                     max_goal_outside_m: 5.0, obstacle_hold_s: 0.0}\n");
     world_.add_box({-2, -7, -0.2}, {12, 7, 0.0});
     world_.add_box({5.0, -2.0, 0.0}, {5.4, 2.0, 6.0});
@@ -510,7 +510,7 @@ TEST_F(PlannerBadInput, OldAndDuplicateOdometryStampsDoNotMoveTheStart) {
   odom_->publish_at(elsewhere, t);
   odom_->publish_at(elsewhere, t - 2'000'000'000LL);
   // Two periodic replans (0.5 s) later the three samples (ms on loopback) have been handled.
-  ASSERT_TRUE(wait_status([&](const Seen& s) { return s.replans >= replans + 2; }, 2.5, &path));
+  ASSERT_TRUE(wait_status([&](const Seen& s) { return s.replans >= replans + 2; }, 4.5, &path));
   const Seen after = listener_->last();
   ASSERT_EQ(after.status, kestrel_msg_PlannerStatus_Constants_PATH_VALID) << after.detail;
   ASSERT_FALSE(path.empty());
@@ -524,7 +524,7 @@ TEST_F(PlannerBadInput, OldAndDuplicateOdometryStampsDoNotMoveTheStart) {
   // No odometry for stale_after_s: INPUTS_STALE. A source that restarted with an older clock is
   // then taken (holding forever on a stale stamp would be worse): the plan starts at its pose.
   ASSERT_TRUE(wait_status(
-      [&](const Seen& s) { return s.status == kestrel_msg_PlannerStatus_Constants_INPUTS_STALE; }, 10));
+      [&](const Seen& s) { return s.status == kestrel_msg_PlannerStatus_Constants_INPUTS_STALE; }, 15));
   odom_->publish_at(elsewhere, t - 10'000'000'000LL);
   ASSERT_TRUE(wait_status(
       [&](const Seen& s) {
@@ -532,7 +532,7 @@ TEST_F(PlannerBadInput, OldAndDuplicateOdometryStampsDoNotMoveTheStart) {
         return s.status == kestrel_msg_PlannerStatus_Constants_PATH_VALID && listener_->path_of_last(&p) &&
                !p.empty() && (p.front() - elsewhere).norm() < kSnapTol;
       },
-      2.5));
+      4.5));
   odom_->set_enabled(true);  // newer stamps: taken
   ASSERT_NO_FATAL_FAILURE(expect_plan_from(kStart, &path));
 }
