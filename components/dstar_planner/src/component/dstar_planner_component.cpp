@@ -75,7 +75,7 @@ std::string fmt(double v) {
 // non-zero (a permanent record: these mean a misbehaving publisher or network).
 struct IgnoredInputs {
   uint64_t odometry = 0;  // stamp not newer than the last pose taken
-  uint64_t goals = 0;     // stamp older than the newest goal, or the same stamp with another position
+  uint64_t goals = 0;     // stamp not newer than the newest stamped goal (late or second delivery)
   uint64_t deltas = 0;    // a sequence number already applied or buffered
   std::string summary() const {
     std::string s;
