@@ -7,9 +7,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <map>
 #include <memory>
+#include <random>
 #include <thread>
 #include <vector>
 
@@ -176,6 +178,12 @@ std::string describe_status(int status) {
 }  // namespace
 
 int supervise(const LaunchFile& file, const std::string& self_exe, const SupervisorOptions& options) {
+  // One id per `kestrel launch`, inherited by every child and by its restarts: state a component
+  // saved for its own restart (the VO's state_path) is only resumed within the same run.
+  std::random_device entropy;
+  char run_id[32];
+  std::snprintf(run_id, sizeof run_id, "%08x%08x", entropy(), entropy());
+  setenv("KESTREL_RUN_ID", run_id, 1);
   std::vector<Child> children;
   std::vector<ChildArgs> child_args;
   for (const auto& p : file.processes) {

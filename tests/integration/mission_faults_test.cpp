@@ -7,10 +7,14 @@
 //  2. SIGSTOP of the planner process (4 s): the supervisor reports the stalled component from its
 //     missing heartbeat within 1 s, in its log and its /kestrel/stats status; after SIGCONT the
 //     heartbeat is reported back and the flight resumes.
+//  3. SIGKILL of the planner, the VO and the depth process in turn: each is restarted, the planner
+//     resynchronises on the mapper's snapshot, the VO continues from its saved pose (state_path)
+//     instead of jumping back to initial_pose, and the vehicle never flies meanwhile.
 // The mission must still pass. Measured intervals are printed (wall clock, loaded machine).
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -30,6 +34,7 @@ namespace {
 using PoseMsg = geometry_msgs_msg_dds__PoseStamped_;
 using TwistMsg = geometry_msgs_msg_dds__TwistStamped_;
 using StatsMsg = kestrel_msg_dds__ComponentStats_;
+using OdomMsg = nav_msgs_msg_dds__Odometry_;
 
 // What the vehicle does, seen over DDS: its poses and its commands, with arrival times.
 struct VehicleWatch {
@@ -39,9 +44,11 @@ struct VehicleWatch {
   std::vector<std::pair<double, Eigen::Vector3d>> poses;
   std::vector<std::pair<double, double>> commands;  // (arrival, |v|)
   std::vector<std::pair<double, std::string>> supervisor_statuses;  // (arrival, status)
+  std::vector<std::pair<double, Eigen::Vector3d>> estimates;        // (arrival, /odom position)
   std::unique_ptr<rt::Subscription<PoseMsg>> pose_sub;
   std::unique_ptr<rt::Subscription<TwistMsg>> cmd_sub;
   std::unique_ptr<rt::Subscription<StatsMsg>> stats_sub;
+  std::unique_ptr<rt::Subscription<OdomMsg>> odom_sub;
 
   VehicleWatch() {
     pose_sub = std::make_unique<rt::Subscription<PoseMsg>>(
@@ -61,9 +68,29 @@ struct VehicleWatch {
           std::lock_guard<std::mutex> lock(mutex);
           supervisor_statuses.emplace_back(wall_s(), rt::get_string(m->status));
         });
+    odom_sub = std::make_unique<rt::Subscription<OdomMsg>>(
+        context, "rt/odom", rt::Qos::state(), &strand, [this](const rt::MessagePtr<OdomMsg>& m) {
+          std::lock_guard<std::mutex> lock(mutex);
+          estimates.emplace_back(wall_s(), rt::to_isometry(m->pose.pose, "odom").translation());
+        });
     pose_sub->base().set_enabled(true);
     cmd_sub->base().set_enabled(true);
     stats_sub->base().set_enabled(true);
+    odom_sub->base().set_enabled(true);
+  }
+  Eigen::Vector3d last_estimate() {
+    std::lock_guard<std::mutex> lock(mutex);
+    return estimates.empty() ? Eigen::Vector3d::Zero() : estimates.back().second;
+  }
+  size_t estimate_count_after(double t) {
+    std::lock_guard<std::mutex> lock(mutex);
+    return std::count_if(estimates.begin(), estimates.end(), [t](const auto& e) { return e.first > t; });
+  }
+  Eigen::Vector3d first_estimate_after(double t) {
+    std::lock_guard<std::mutex> lock(mutex);
+    for (const auto& [at, p] : estimates)
+      if (at > t) return p;
+    return Eigen::Vector3d::Constant(1e9);
   }
   // First supervisor status after t that contains `text` (-1: none).
   double supervisor_said_after(double t, const std::string& text) {
@@ -115,7 +142,8 @@ TEST(MissionFaults, MapperKillAndPlannerStallDuringTheMission) {
             ", autosave_period_s: 0.3, load_path: " + autosave + "}"},
        {"plan_timeout_s: 10", "plan_timeout_s: 3"},
        {"name: mapping\n    restart: on-failure\n    restart_backoff_s: 0.2",
-        "name: mapping\n    restart: on-failure\n    restart_backoff_s: 4.0"}});
+        "name: mapping\n    restart: on-failure\n    restart_backoff_s: 4.0"},
+       {"qos: state}  # the world's start", "qos: state, state_path: " + out + "/vo_state.txt}  # the world's start"}});
   std::filesystem::create_directories(out);
   VehicleWatch watch;
   Child c = spawn({kestrel_bin(), "launch", launch}, dir + "/launch.log");
@@ -171,6 +199,41 @@ TEST(MissionFaults, MapperKillAndPlannerStallDuringTheMission) {
   EXPECT_GT(t_status, 0) << "the supervisor's /kestrel/stats status never named the stalled planner";
   EXPECT_GT(t_back, 0);
   EXPECT_EQ(max_v_stop, 0.0) << "the vehicle flew on an old plan while the planner was stopped";
+
+  // --- 3. SIGKILL of the planner, the VO and the depth process, one after the other --------------
+  struct Victim {
+    const char* process;
+    std::string recovered_log;  // what the restarted process (or its peer) logs once it has caught up
+  };
+  const Victim victims[] = {{"planning", "loaded snapshot session"},
+                            {"odometry", "restarted: continuing from the saved pose"},
+                            {"depth", "restarted process 'depth'"}};
+  for (const Victim& v : victims) {
+    const size_t n_before = watch.pose_count();
+    ASSERT_TRUE(wait_poses(watch, n_before + 10, 300)) << v.process;
+    const Eigen::Vector3d before = watch.last_estimate();
+    const pid_t pid = child_pid(launch, v.process);
+    ASSERT_GT(pid, 0) << v.process;
+    const size_t log_at = read_file(c.log_path).size();
+    const double t0 = wall_s();
+    ASSERT_EQ(kill(pid, SIGKILL), 0);
+    const double t_up = wait_for_log(c.log_path, std::string("restarted process '") + v.process + "'", 30, log_at);
+    const double t_caught_up = wait_for_log(c.log_path, v.recovered_log, 60, log_at);
+    ASSERT_GT(t_up, 0) << v.process << read_file(c.log_path).substr(log_at);
+    ASSERT_GT(t_caught_up, 0) << v.process << read_file(c.log_path).substr(log_at);
+    ASSERT_TRUE(eventually([&] { return watch.first_motion_after(t_caught_up) > 0; }, 60)) << v.process;
+    const double t_moving = watch.first_motion_after(t_caught_up);
+    const auto [max_v, n] = watch.max_command(t0 + 0.05, t_moving);
+    // The first estimate after the restart continues the trajectory (no jump to initial_pose).
+    ASSERT_TRUE(eventually([&] { return watch.estimate_count_after(t_moving) > 0; }, 30)) << v.process;
+    const double jump = (watch.first_estimate_after(t_caught_up) - before).norm();
+    std::printf("[ SIGKILL %s ] restarted after %.2f s, caught up after %.2f s, moving again after %.2f s; "
+                "%d commands meanwhile, max %.3f m/s; estimate moved %.2f m across the restart\n",
+                v.process, t_up - t0, t_caught_up - t0, t_moving - t0, n, max_v, jump);
+    EXPECT_EQ(max_v, 0.0) << "the vehicle flew while " << v.process << " was down";
+    // At most a few camera periods at <= 1.5 m/s; a VO restarted at initial_pose jumps metres.
+    EXPECT_LT(jump, 0.6) << v.process;
+  }
 
   // --- the mission completes ----------------------------------------------------------------------
   EXPECT_EQ(wait_exit(c, 900), 0);

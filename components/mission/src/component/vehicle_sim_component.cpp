@@ -159,6 +159,18 @@ class VehicleSimComponent : public rt::Component {
     return planner_waiting_for_odometry_;
   }
 
+  // Goals are events (volatile): a planner restarted by the supervisor never saw the current one
+  // and would sit at "no goal" while the vehicle hovers. A new match on /goal_pose (the old
+  // reader may still be matched until its lease ends) gets the current target again.
+  void resend_goal_to_new_subscribers() {
+    const uint32_t n = goal_pub_->remote_subscribers() + goal_pub_->local_subscribers();
+    const bool new_subscriber = n > goal_subscribers_;
+    goal_subscribers_ = n;
+    if (!new_subscriber || !goal_sent_) return;
+    KLOG_INFO(node_->name(), "new subscriber on /goal_pose (" << n << " matched): goal sent again");
+    publish_goal();
+  }
+
   void publish_goal() {
     auto g = rt::make_message<PoseMsg>();
     rt::fill_header(g->header, 0, "map");
@@ -287,6 +299,7 @@ class VehicleSimComponent : public rt::Component {
   void on_timer() {
     if (finished_) return;
     const double now = wall_s();
+    resend_goal_to_new_subscribers();
     if (!started_) {
       if (!ready_since_) {
         if (pipeline_ready()) ready_since_ = now;
@@ -474,6 +487,7 @@ class VehicleSimComponent : public rt::Component {
   PathFollower follower_;
   std::optional<GoalSequence> sequence_;  // via points, then the goal
   bool goal_sent_ = false, planner_waiting_for_odometry_ = false, started_ = false, finished_ = false;
+  uint32_t goal_subscribers_ = 0;  // matched /goal_pose readers at the last tick
   std::optional<double> ready_since_;
   std::set<std::string> seen_components_;
 

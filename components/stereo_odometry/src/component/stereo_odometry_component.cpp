@@ -4,10 +4,14 @@
 // components (and a lockstep simulator waiting for an ack) match them by stamp.
 // The VO is built from the frame's CameraInfos and rebuilt when they change; the pose carries
 // over a rebuild. Bad frames are logged and dropped; a non-finite result is never published.
+// With `state_path` the last pose is saved after every frame and a restart within the same
+// `kestrel launch` run (KESTREL_RUN_ID) continues from it (resume_state.h).
 #include <opencv2/imgproc.hpp>
 
 #include <cmath>
+#include <cstdlib>
 #include <memory>
+#include <optional>
 #include <set>
 #include <stdexcept>
 #include <string>
@@ -19,6 +23,7 @@
 #include "kestrel/rt/component.h"
 #include "kestrel/rt/convert.h"
 #include "kestrel/stereo_depth/rectifier.h"
+#include "kestrel/stereo_odometry/resume_state.h"
 #include "kestrel/stereo_odometry/stereo_odometry.h"
 
 namespace kestrel::stereo_odometry {
@@ -83,6 +88,9 @@ class StereoOdometryComponent : public rt::Component {
     if (odom_frame_.empty() || base_frame_.empty() || odom_frame_ == base_frame_)
       p.fail("base_frame", "odom_frame and base_frame must be non-empty and differ");
     publish_tf_ = p.get_bool("publish_tf", true);
+    state_path_ = p.get_string("state_path", "");
+    if (const char* run = std::getenv("KESTREL_RUN_ID")) run_id_ = run;
+    if (!state_path_.empty()) resume_from_saved_state(node.name());
     const rt::Qos qos = rt::Qos::by_name(p.get_choice("qos", "sensor", {"sensor", "state", "keep_all"}));
     try {
       o.validate();
@@ -127,6 +135,7 @@ class StereoOdometryComponent : public rt::Component {
       }
       publish(f, r);
       last_pose_ = r.T_odom_base;
+      save_state(stamp_ns);
       ++processed_;
       switch (r.status) {
         case TrackingStatus::kOk: ++ok_; break;
@@ -144,6 +153,35 @@ class StereoOdometryComponent : public rt::Component {
       drop(f, e.what());
     } catch (const std::invalid_argument& e) {
       drop(f, e.what());
+    }
+  }
+
+  // A restarted VO process (same run) continues from the pose its predecessor saved; the first
+  // frame after the restart then holds that pose, as the first frame of any run holds its
+  // initial pose. A state of another run, or of a single-process launch, is left alone.
+  void resume_from_saved_state(const std::string& name) {
+    const std::optional<ResumeState> saved = load_resume_state(state_path_);  // damage -> InputError
+    if (!saved) return;
+    if (run_id_.empty() || saved->run_id != run_id_) {
+      KLOG_INFO(name, "VO state " << state_path_ << " is from another run (" << saved->run_id
+                                  << "): starting from initial_pose");
+      return;
+    }
+    options_.initial_pose = saved->T_odom_base;
+    const Eigen::Vector3d t = saved->T_odom_base.translation();
+    KLOG_INFO(name, "restarted: continuing from the saved pose (" << t.x() << ", " << t.y() << ", " << t.z()
+                                                                  << ") of frame stamp " << saved->stamp_ns << " ns, "
+                                                                  << state_path_);
+  }
+
+  void save_state(int64_t stamp_ns) {
+    if (state_path_.empty()) return;
+    try {
+      save_resume_state(state_path_, {run_id_, stamp_ns, last_pose_});
+    } catch (const InputError& e) {
+      // The pose is already published; a state that cannot be saved only weakens a restart.
+      if (!state_warned_) KLOG_WARN(node_->name(), e.what());
+      state_warned_ = true;
     }
   }
 
@@ -220,6 +258,8 @@ class StereoOdometryComponent : public rt::Component {
   std::unique_ptr<StereoOdometry> vo_;
   std::vector<double> signature_;
   bool built_ = false;
+  std::string state_path_, run_id_;
+  bool state_warned_ = false;
   Eigen::Isometry3d last_pose_ = Eigen::Isometry3d::Identity();
   std::string last_reason_;
   std::set<std::string> logged_;
