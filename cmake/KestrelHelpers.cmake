@@ -12,8 +12,11 @@
 
 set_property(GLOBAL PROPERTY KESTREL_PLUGINS "")
 # Every test gets its own DDS domain id (and the loopback-only Cyclone config), so
-# `ctest -j2` never cross-talks and nothing leaves the host.
-set_property(GLOBAL PROPERTY KESTREL_NEXT_TEST_DOMAIN 100)
+# `ctest -j2` never cross-talks and nothing leaves the host. Two build directories number their
+# tests alike: running the same test in both at once (a sanitizer build next to the plain one)
+# would share a domain, so each gives its tests a different base (tools/sanitize.sh does).
+set(KESTREL_TEST_DOMAIN_BASE 100 CACHE STRING "DDS domain id of the first test (ids wrap from 232 to 1)")
+set_property(GLOBAL PROPERTY KESTREL_NEXT_TEST_DOMAIN ${KESTREL_TEST_DOMAIN_BASE})
 
 function(kestrel_warnings target)
   target_compile_options(${target} PRIVATE
@@ -83,8 +86,8 @@ endfunction()
 function(kestrel_allocate_test_domain out_var)
   get_property(d GLOBAL PROPERTY KESTREL_NEXT_TEST_DOMAIN)
   math(EXPR next "${d} + 1")
-  if(next GREATER 230)
-    set(next 100)
+  if(next GREATER 232)
+    set(next 1)
   endif()
   set_property(GLOBAL PROPERTY KESTREL_NEXT_TEST_DOMAIN ${next})
   set(${out_var} ${d} PARENT_SCOPE)

@@ -30,12 +30,12 @@ nice="nice -n ${KESTREL_NICE:-5}"
 exclude="${KESTREL_CTEST_EXCLUDE_LABELS-long|browser}"
 
 run_one() {
-  local kind="$1" dir="build-$2${KESTREL_SANITIZE_DIR_SUFFIX:-}"
+  local kind="$1" dir="build-$2${KESTREL_SANITIZE_DIR_SUFFIX:-}" domain_base="$3"
   # RelWithDebInfo puts the build directory into the debug info, so ccache only hits within one
   # directory unless the build directory is hashed out (the sources are the same checkout).
   export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
   $nice cmake -S . -B "$dir" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DKESTREL_SANITIZE="$kind" \
-    -DKESTREL_COMPONENTS="$components" \
+    -DKESTREL_COMPONENTS="$components" -DKESTREL_TEST_DOMAIN_BASE="$domain_base" \
     $(command -v ccache >/dev/null && echo -DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
   if [[ -n "${KESTREL_BUILD_TARGETS:-}" ]]; then
     local target
@@ -55,8 +55,10 @@ export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 export TSAN_OPTIONS="suppressions=$PWD/tools/sanitizers/tsan.supp:halt_on_error=1:second_deadlock_stack=1"
 
 case "$which" in
-  address) run_one address asan ;;
-  thread) run_one thread tsan ;;
-  all) run_one address asan; run_one thread tsan ;;
+  # Test domains: the plain build numbers from 100, ASan from 1, TSan from 176 (wrapping to 1),
+  # so a sanitizer run next to a plain test run never shares a test's domain.
+  address) run_one address asan 1 ;;
+  thread) run_one thread tsan 176 ;;
+  all) run_one address asan 1; run_one thread tsan 176 ;;
   *) echo "usage: tools/sanitize.sh [address|thread|all] [components|all]" >&2; exit 2 ;;
 esac
