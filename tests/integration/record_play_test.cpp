@@ -245,9 +245,7 @@ TEST_F(RecordedMissionTest, ReplayIntoAMapperAloneGivesTheLiveMapLeafByLeaf) {
   std::string out;
   ASSERT_EQ(run({kestrel_bin(), "mcap", "check", m.bag}, &out), 0) << out;
   const auto counts = kestrel_counts(m.bag);
-  // Only a guard against a near-empty bag: the clouds are best-effort, and an instrumented (TSan)
-  // depth stage drops some of the 25 frames (16 recorded). The leaf-by-leaf equality is the check.
-  for (const auto& t : kMapperInputs) EXPECT_GE(counts.count(t) ? counts.at(t) : 0, 10u) << t;
+  for (const auto& t : kMapperInputs) EXPECT_GE(counts.count(t) ? counts.at(t) : 0, 20u) << t;
 
   // The same mapper, alone, fed only by `kestrel play` at the recorded pace (its inputs are
   // best-effort keep-last 5: a pace it kept up with live cannot overrun it).
