@@ -59,6 +59,7 @@ constexpr double kMaxRssGrowth = 0.05;        // fraction, after warm-up
 constexpr double kLatencyGrowthFactor = 2.0;  // last-minute median <= factor * first + slack
 constexpr double kLatencySlackMs = 50.0;      // absorbs the shared machine's scheduling noise
 constexpr double kRssPeriodS = 2.0;
+constexpr double kMinCameraRateHz = 19.0;     // asked 20 Hz; the idle 10-minute run achieved 20.0
 // The vehicle cruises at 1 m/s; less than this per minute means it hovered most of the minute
 // (watchdog) or stopped (out of legs, mission ended).
 constexpr double kMinFlownPerMinuteM = 10.0;
@@ -701,6 +702,9 @@ TEST(Soak, RealTimeMissionKeepsMemoryLatencyAndReliableTopicsSteady) {
   int frames_total = 0;
   for (const Minute& m : per) frames_total += m.frames;
   summary["camera_fps"] = frames_total / run_s;
+  // A soak "at 20 Hz" must have had its 20 Hz: a camera that fell behind (an overloaded machine)
+  // makes every other figure of the run meaningless, so it fails instead of passing quietly.
+  EXPECT_GE(frames_total / run_s, kMinCameraRateHz) << "the camera did not keep its 20 Hz";
 
   // ---- the flight -------------------------------------------------------------------------------
   {
