@@ -119,6 +119,25 @@ struct VehicleWatch {
       if (at > t0 && at < t1) m = std::max(m, v), ++n;
     return {m, n};
   }
+  // The commands of an outage (t0 = the fault, t1 = flying again). The first may still fly the
+  // plan of a frame that was processed before the fault (it was in flight when the process died);
+  // after the watchdog's first hover (a zero command) nothing but hover is allowed until t1.
+  struct Outage {
+    int commands = 0, hovers = 0, flown_before_hover = 0;
+    double max_after_first_hover = 0;
+  };
+  Outage outage(double t0, double t1) {
+    std::lock_guard<std::mutex> lock(mutex);
+    Outage o;
+    for (const auto& [at, v] : commands) {
+      if (at <= t0 || at >= t1) continue;
+      ++o.commands;
+      if (v <= 1e-6) ++o.hovers;
+      else if (o.hovers == 0) ++o.flown_before_hover;
+      else o.max_after_first_hover = std::max(o.max_after_first_hover, v);
+    }
+    return o;
+  }
 };
 
 pid_t child_pid(const std::string& launch, const std::string& process) {
@@ -165,15 +184,18 @@ TEST(MissionFaults, MapperKillAndPlannerStallDuringTheMission) {
   ASSERT_TRUE(eventually([&] { return watch.first_motion_after(t_snapshot) > 0; }, 60));
   const double t_resume = watch.first_motion_after(t_snapshot);
   // Between the kill and the first plan after the resynchronisation the vehicle only hovered.
-  const auto [max_v_kill, n_kill] = watch.max_command(t_kill + 0.05, t_resume);
+  const auto kill_outage = watch.outage(t_kill, t_resume);
   std::printf("[ SIGKILL mapper ] restarted after %.2f s, autosave loaded after %.2f s, planner resynced "
-              "after %.2f s, vehicle moving again after %.2f s; %d commands meanwhile, max %.3f m/s\n",
-              t_restart - t_kill, t_loaded - t_kill, t_snapshot - t_kill, t_resume - t_kill, n_kill, max_v_kill);
+              "after %.2f s, vehicle moving again after %.2f s; %d commands meanwhile (%d hover, %d in flight "
+              "at the kill), max after the first hover %.3f m/s\n",
+              t_restart - t_kill, t_loaded - t_kill, t_snapshot - t_kill, t_resume - t_kill, kill_outage.commands,
+              kill_outage.hovers, kill_outage.flown_before_hover, kill_outage.max_after_first_hover);
   // In lockstep a vehicle waiting for a plan does not step (sim time stops); a wait longer than
   // plan_timeout_s is a zero-command hover step. The 4 s back-off makes the outage outlast the
   // 3 s timeout, so the watchdog must have commanded hover, and nothing else.
-  EXPECT_GE(n_kill, 1) << "the watchdog never commanded a hover step during the outage";
-  EXPECT_EQ(max_v_kill, 0.0) << "the vehicle flew during the outage";
+  EXPECT_GE(kill_outage.hovers, 1) << "the watchdog never commanded a hover step during the outage";
+  EXPECT_LE(kill_outage.flown_before_hover, 1) << "more than the one step in flight at the kill";
+  EXPECT_EQ(kill_outage.max_after_first_hover, 0.0) << "the vehicle flew during the outage";
 
   // --- 2. SIGSTOP the planner for 4 s (> the vehicle's 3 s plan timeout) -----------------------------------------------------------
   const size_t n_now = watch.pose_count();
@@ -223,14 +245,17 @@ TEST(MissionFaults, MapperKillAndPlannerStallDuringTheMission) {
     ASSERT_GT(t_caught_up, 0) << v.process << read_file(c.log_path).substr(log_at);
     ASSERT_TRUE(eventually([&] { return watch.first_motion_after(t_caught_up) > 0; }, 60)) << v.process;
     const double t_moving = watch.first_motion_after(t_caught_up);
-    const auto [max_v, n] = watch.max_command(t0 + 0.05, t_moving);
+    const auto o = watch.outage(t0, t_moving);
     // The first estimate after the restart continues the trajectory (no jump to initial_pose).
     ASSERT_TRUE(eventually([&] { return watch.estimate_count_after(t_moving) > 0; }, 30)) << v.process;
     const double jump = (watch.first_estimate_after(t_caught_up) - before).norm();
     std::printf("[ SIGKILL %s ] restarted after %.2f s, caught up after %.2f s, moving again after %.2f s; "
-                "%d commands meanwhile, max %.3f m/s; estimate moved %.2f m across the restart\n",
-                v.process, t_up - t0, t_caught_up - t0, t_moving - t0, n, max_v, jump);
-    EXPECT_EQ(max_v, 0.0) << "the vehicle flew while " << v.process << " was down";
+                "%d commands meanwhile (%d hover, %d in flight at the kill), max after the first hover %.3f m/s; "
+                "estimate moved %.2f m across the restart\n",
+                v.process, t_up - t0, t_caught_up - t0, t_moving - t0, o.commands, o.hovers, o.flown_before_hover,
+                o.max_after_first_hover, jump);
+    EXPECT_LE(o.flown_before_hover, 1) << "more than the one step in flight when " << v.process << " died";
+    EXPECT_EQ(o.max_after_first_hover, 0.0) << "the vehicle flew while " << v.process << " was down";
     // At most a few camera periods at <= 1.5 m/s; a VO restarted at initial_pose jumps metres.
     EXPECT_LT(jump, 0.6) << v.process;
   }
